@@ -43,13 +43,16 @@ def keep_facet_nodes(case, mesh, used: np.ndarray) -> None:
             raise CaseError(f"rigid_body[{i}].facets = {name!r}: no R3D4/R3D3 element set of that name in the "
                             f"mesh{did_you_mean(name, mesh.facets)}; facet sets: {sorted(mesh.facets)}")
         used[mesh.facets[name].reshape(-1)] = True
+    from fesnow.rigid.group import keep_group_nodes
+    keep_group_nodes(case, mesh, used)  # the rigid groups' facet nodes
 
 
 def model_facets(case, mesh, used: np.ndarray, new: np.ndarray):
     """(X of the model, facets by name): the kept mesh nodes, then the generated grids' nodes."""
     X = [mesh.X[used]]
     n = int(used.sum())
-    facets = {}
+    from fesnow.rigid.group import FacetSets, group_facets
+    facets = FacetSets()  # a dict that also carries the rigid groups' per-body facets
     for rb in case.data.get("rigid_body", []):
         if rb.get("facets") is not None:
             facets[rb["facets"]] = new[mesh.facets[rb["facets"]]]
@@ -62,6 +65,7 @@ def model_facets(case, mesh, used: np.ndarray, new: np.ndarray):
         X.append(Xg)
         facets[f"{rb['name']}__grid"] = fg + n
         n += len(Xg)
+    group_facets(case, mesh, used, new, facets)  # [[rigid_group]]
     return np.vstack(X), facets
 
 
@@ -70,6 +74,8 @@ def validate_interactions(data: dict, part_names) -> None:
     parts = list(part_names)
     bodies = [b["name"] for b in data.get("rigid_body", [])] + [c["name"] for c in data.get("coupling", [])]
     seen = set(parts)
+    from fesnow.rigid.group import validate_groups
+    validate_groups(data, parts, bodies)  # [[rigid_group]], [[stage.extend]]
     for kind in ("rigid_body", "coupling"):
         for i, b in enumerate(data.get(kind, [])):
             if b["name"] in seen:
@@ -193,6 +199,8 @@ class _Ctx:
             if s is None:
                 raise CaseError(f"{where} = {name!r}: rigid body {name!r} has no facets here")
             return s
+        if name in getattr(self, "groups", {}):  # a rigid group's facets (rigid_groups below)
+            return self.groups[name]
         pool = list(self.part_blocks) + list(self.model.surfaces) + list(self.bodies)
         raise CaseError(f"{where} = {name!r}: not a part, surface or rigid body{did_you_mean(name, pool)}; "
                         f"defined: {sorted(pool)}")
@@ -269,6 +277,7 @@ def build_interactions(case, model) -> Interactions:
         bodies.append(b)
         ctx.bodies[b.name] = b
         ctx.body_index[b.name] = len(bodies) - 1
+    bodies += rigid_groups(ctx, data, model, len(bodies))  # [[rigid_group]]: the studs
     # every facet node must follow a body
     if model.facets:
         on = np.zeros(model.nn, bool)
@@ -302,6 +311,20 @@ def build_interactions(case, model) -> Interactions:
         if tie is not None:
             ties.append(tie)
     return Interactions(bodies, pairs, ties)
+
+
+def rigid_groups(ctx, data, model, first_index: int) -> list:
+    """[[rigid_group]] tables -> RigidGroups (fesnow.rigid.group); their facets become contact
+    surfaces by the group's name (master or slave of a [[contact]] pair)."""
+    from fesnow.rigid.group import group_from_case
+    out = []
+    ctx.groups = {}
+    for i, g in enumerate(data.get("rigid_group", [])):
+        grp = group_from_case(g, i, model)
+        k = first_index + len(out)
+        ctx.groups[grp.name] = Surface.from_facets(grp.name, grp.facets, model.X, -1 - k, k)
+        out.append(grp)
+    return out
 
 
 def _contact_pairs(ctx, c, slave, master, friction, name, where, two_pass):
@@ -399,6 +422,8 @@ def stage_drives(stage: dict, amp_index) -> tuple[dict, dict]:
                 W = np.zeros(3) if W is None else W
                 (V if k < 3 else W)[k % 3] = d["initial_velocity"]
                 initial[d["body"]] = (V, W)
+    for e in stage.get("extend", []):  # [[stage.extend]] of a rigid group
+        drives.setdefault(e["group"], []).append(("extend", e["distance_m"], amp_index(e.get("amplitude"))))
     return drives, initial
 
 
@@ -415,6 +440,10 @@ def check_report(case, solver) -> list[str]:
     lines = []
     dt_el = min(float(bs["dte"].min()) for bs in solver.state.blocks) if solver.state.blocks else np.inf
     for b in inter.bodies:
+        if getattr(b, "kind", "") == "rigid_group":
+            from fesnow.rigid.group import check_lines
+            lines += check_lines(b, solver, dt_el)
+            continue
         M, S, J = b.mass_properties(solver)
         d = b.stable_dt(solver)
         note = ""

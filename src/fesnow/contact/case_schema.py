@@ -142,6 +142,35 @@ RIGID_DRIVE = Table({
     "initial_velocity": Scalar(F, default=None, doc="type 'free': velocity at the stage start"),
 }, check=lambda t, p: _drive_check(t, p))
 
+def _group_check(t, path):
+    if "density_kg_m3" in t and "mass_kg" in t:
+        raise CaseError(f"{path}: give density_kg_m3 or mass_kg, not both")
+
+
+RADIAL_AXIS = Table({
+    "point_m": Vector(3, default=[0.0, 0.0, 0.0], doc="a point on the line (the wheel axis)"),
+    "direction": Vector(3, doc="direction of the line"),
+}, doc="each body's extension axis: radial, away from this line, at the reference configuration")
+
+RIGID_GROUP = Table({
+    "name": Scalar(S),
+    "facets": Scalar(S, doc="glob with one '*' over R3D4/R3D3 element sets: one body per match"),
+    "nodes": Scalar(S, default=None, doc="glob of the node sets coupled to each body ('*': the same text)"),
+    "reference": Scalar(S, default=None, doc="glob of one-node sets: the reference nodes (default: the "
+                                             "volume centroid of each body's facets)"),
+    "density_kg_m3": Scalar(F, default=None, check=positive,
+                            doc="mass and inertia from the volume the closed facets enclose"),
+    "mass_kg": Scalar(F, default=None, check=positive, doc="mass of each body (inertia from its volume)"),
+    "radial_axis": Table(RADIAL_AXIS.fields, default=None),
+}, check=_group_check)
+
+EXTEND = Table({
+    "group": Scalar(S, doc="a rigid group"),
+    "distance_m": Scalar(F, doc="facet offset along each body's axis, times the amplitude"),
+    "amplitude": Scalar(S, default=None),
+})
+
+
 #: entries for the top-level case table and the stage table
 CASE_TABLES = {
     "rigid_body": ListOf(RIGID_BODY, default=[]),
@@ -149,5 +178,7 @@ CASE_TABLES = {
     "contact": ListOf(CONTACT, default=[]),
     "general_contact": Table(GENERAL_CONTACT.fields, default=None, check=_contact_check),
     "tie": ListOf(TIE, default=[]),
+    "rigid_group": ListOf(RIGID_GROUP, default=[]),
 }
-STAGE_TABLES = {"rigid": ListOf(RIGID_DRIVE, default=[])}
+STAGE_TABLES = {"rigid": ListOf(RIGID_DRIVE, default=[]),
+                "extend": ListOf(EXTEND, default=[])}  # [[stage.extend]] of a rigid group
