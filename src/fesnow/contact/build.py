@@ -10,7 +10,7 @@ from .friction import FrictionError, resolve_friction
 from .interactions import Interactions
 from .pair import NodeFacePair, NodeShapePair, PairOptions
 from .surface import Surface, grid_facets
-from .tie import Tie, mortar_weights, node_weights
+from .tie import Tie, mortar_weights, node_weights, rotation_patches, shell_tie_weights
 
 RIGID_FACET_TYPES = ("R3D4", "R3D3")
 DOF_INDEX = {d: i for i, d in enumerate(("x", "y", "z", "rx", "ry", "rz"))}
@@ -337,23 +337,26 @@ def _contact_pairs(ctx, c, slave, master, friction, name, where, two_pass):
                             "'constant' (no element stiffness or mass to scale from)")
     if master in ctx.bodies:
         b = ctx.bodies[master]
-        ss = ctx.surface(slave, f"{where}.slave")
-        for k, sh in enumerate(b.shapes):
-            out.append(NodeShapePair(name if len(b.shapes) == 1 and b.facets is None else f"{name}_{k}",
-                                     ss, b, k, opts))
-        ms = ctx.body_surface(master)
-        if ms is not None:
-            out.append(NodeFacePair(name if not b.shapes else f"{name}_facets", ss, ms, opts))
+        # a two-sided shell slave surface gives one pair per side (Surface.sides)
+        for sfx, ss in ctx.surface(slave, f"{where}.slave").sides():
+            for k, sh in enumerate(b.shapes):
+                out.append(NodeShapePair((name if len(b.shapes) == 1 and b.facets is None else f"{name}_{k}") + sfx,
+                                         ss, b, k, opts))
+            ms = ctx.body_surface(master)
+            if ms is not None:
+                out.append(NodeFacePair((name if not b.shapes else f"{name}_facets") + sfx, ss, ms, opts))
         if not out:
             raise CaseError(f"{where}.master = {master!r}: rigid body without facets or shapes")
         return out
     ss = ctx.surface(slave, f"{where}.slave")
     ms = ctx.surface(master, f"{where}.master", allow_body=False)
-    out.append(NodeFacePair(name, ss, ms, opts))
+    for sfx, side in ss.sides():
+        out.append(NodeFacePair(name + sfx, side, ms, opts))
     if two_pass:
         if slave in ctx.bodies:
             raise CaseError(f"{where}.two_pass: a rigid body's facets cannot be the master of a second pass")
-        out.append(NodeFacePair(f"{name}_pass2", ms, ss, opts))
+        for sfx, side in ms.sides():
+            out.append(NodeFacePair(f"{name}_pass2" + sfx, side, ss, opts))
     return out
 
 
@@ -380,7 +383,11 @@ def _tie(ctx, t, where):
         return None
     ms = ctx.surface(master, f"{where}.master", allow_body=False)
     tol = t.get("tolerance_m") or 0.05 * float(np.sqrt(ms.area0).mean())
-    if t["method"] == "mortar":
+    shell_slave = slave_s.side is not None and bool((slave_s.side != 0).any())
+    nrm = None
+    if shell_slave:  # shell faces on the master, then free edges ending on it (tie.shell_tie_weights)
+        sl, ptr, col, w, nrm = shell_tie_weights(slave_s.faces, slave_s.side, ms.faces, model.X, tol, t["method"])
+    elif t["method"] == "mortar":
         sl, ptr, col, w = mortar_weights(slave_s.faces, ms.faces, model.X, tol)
     else:
         sl, ptr, col, w = node_weights(slave_s.nodes, ms.faces, model.X, tol, _area_vectors(slave_s, model.X))
@@ -394,15 +401,41 @@ def _tie(ctx, t, where):
         cnt = np.bincount(newr[rows[m]], minlength=int(keep.sum()))
         ptr = np.concatenate([[0], np.cumsum(cnt)]).astype(np.int64)
         sl, col, w = sl[keep], col[m], w[m]
+        nrm = None if nrm is None else nrm[keep]
     if len(sl) == 0:
         raise CaseError(f"{where}: no slave node of {t['slave']!r} lies within tolerance_m = {tol:.3g} m of "
                         f"{master!r}")
     tie = Tie(t["name"], sl, ptr, col, w)
     try:
         tie.check()
+        _tie_rotations(ctx, t, where, tie, ms, tol, nrm)
     except ValueError as e:
         raise CaseError(f"{where}: {e}") from None
     return tie
+
+
+def _tie_rotations(ctx, t, where, tie, ms, tol, nrm) -> None:
+    """The rotational part of a tie whose slaves are shell nodes (``rotations``, docs/contact.md)."""
+    model = ctx.model
+    reg = next((b.registry for b in model.blocks if getattr(b, "registry", None) is not None), None)
+    rot = t.get("rotations")
+    if reg is None:
+        if rot:
+            raise CaseError(f"{where}.rotations = true: no slave node of {t['slave']!r} has rotational dofs")
+        return
+    on = np.isin(tie.slaves, reg.nodes)
+    master_rot = bool(np.isin(ms.nodes, reg.nodes).any())
+    if rot is None:
+        rot = bool(on.any()) and not master_rot
+    if not rot:
+        return
+    if not on.any():
+        raise CaseError(f"{where}.rotations = true: no slave node of {t['slave']!r} has rotational dofs")
+    if master_rot:
+        raise CaseError(f"{where}.rotations = true: the master {t['master']!r} has shell nodes; a rotational tie "
+                        "needs a master without rotational dofs (solid faces)")
+    pptr, pcol = rotation_patches(tie.slaves[on], ms.faces, model.X, tol, None if nrm is None else nrm[on])
+    tie.set_rotations(tie.slaves[on], pptr, pcol)
 
 
 # --- stage side -----------------------------------------------------------------------------------
@@ -476,7 +509,8 @@ def check_report(case, solver) -> list[str]:
                      f"friction {fr.get('law', 'coulomb')} "
                      + ", ".join(f"{k} {v:g}" for k, v in fr.items() if k != "law"))
     for t in inter.ties:
-        lines.append(f"  tie {t.name!r}: {t.n_tied} slave nodes")
+        rot = f", {t.n_rot} with rotations (master patch spin)" if getattr(t, "n_rot", 0) else ""
+        lines.append(f"  tie {t.name!r}: {t.n_tied} slave nodes{rot}")
     return lines
 
 

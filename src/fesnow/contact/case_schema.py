@@ -130,6 +130,9 @@ TIE = Table({
     "tolerance_m": Scalar(F, default=None, check=positive,
                           doc="largest slave-to-master distance that is tied (default 5 % of the mean "
                               "master face size)"),
+    "rotations": Scalar(B, default=None,
+                        doc="shell slave nodes' rotations follow the master patch's rigid spin (default: "
+                            "true when the slaves are shell nodes and the master has no rotational dofs)"),
 })
 
 RIGID_DRIVE = Table({

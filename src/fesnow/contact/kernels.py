@@ -5,7 +5,9 @@ list of bilinear master faces or an analytic rigid shape. Per slave node s at t^
 velocities v^(n-1/2), step dt^(n-1/2) = dt_prev, coming step dt):
 
 * closest point x_c of x_s on a candidate face (Gauss-Newton on the bilinear patch x(xi, eta), warm
-  started at the previous projection), normal n = x_xi x x_eta / |.|, gap g = (x_s - x_c).n - offset;
+  started at the previous projection), normal n = x_xi x x_eta / |.|, gap g = (x_s - x_c).n - o_m - o_s
+  with the contact offsets of the master face and of the slave node (a shell's distance from its nodes to
+  the face it touches with; 0 for solids);
   the face with the smallest |g| among those whose projection lies inside (|xi|, |eta| <= 1 + tol),
   whose normal opposes the slave node's area vector a_s (the sum of a quarter of its surface faces'
   area vectors: n . a_s < -0.1 |a_s|, so that a node on an edge does not catch the side face of the
@@ -255,7 +257,7 @@ def _respond(s, pen, nx, ny, nz, vrx, vry, vrz, k, mstar, area, par, law_id, fp,
 
 
 @njit(parallel=True, cache=True)
-def node_face_contact(slaves, s_avec, nptr, nidx, fnorm, fkel, s_h, faces, f_kel, f_depth, f_off, f_flag, cptr, cand, X, u, v,
+def node_face_contact(slaves, s_avec, nptr, nidx, fnorm, fkel, s_h, s_off, faces, f_kel, f_depth, f_off, f_flag, cptr, cand, X, u, v,
                       mass,
                       bc_map, par, law_id, fp, ft, slip, kfz, xi_last, face_last, fs, mface, mN, wn, wv, wc, b,
                       fn_out, gap_out, status_out, area_out, u_build, xs, out):
@@ -339,7 +341,7 @@ def node_face_contact(slaves, s_avec, nptr, nidx, fnorm, fkel, s_h, faces, f_kel
                     continue
                 if nx * a0 + ny * a1 + nz * a2 > -0.1 * al:
                     continue
-                g = (p0 - cx) * nx + (p1 - cy) * ny + (p2 - cz) * nz - f_off[f]
+                g = (p0 - cx) * nx + (p1 - cy) * ny + (p2 - cz) * nz - f_off[f] - s_off[s]
                 if g < -par[P_DEPTH] * f_depth[f]:
                     continue
                 d = abs(g)
@@ -517,7 +519,7 @@ def shape_gap(kind, sp, p0, p1, p2):
 
 
 @njit(parallel=True, cache=True)
-def node_shape_contact(slaves, s_avec, nptr, nidx, fnorm, fkel, s_h, kind, sp, body_x, body_v, body_w, X, u, v, mass, bc_map,
+def node_shape_contact(slaves, s_avec, nptr, nidx, fnorm, fkel, s_h, s_off, kind, sp, body_x, body_v, body_w, X, u, v, mass, bc_map,
                        par, law_id, fp, ft, slip, kfz, fs, rc, b, fn_out, gap_out, status_out, area_out, out):
     """Node-to-analytic-surface penalty contact (module docstring); the surface belongs to a rigid body
     at body_x (reference point, t^n) moving with body_v, body_w (t^(n-1/2)). rc[b, s] is the contact
@@ -548,6 +550,7 @@ def node_shape_contact(slaves, s_avec, nptr, nidx, fnorm, fkel, s_h, kind, sp, b
             p1 = X[n, 1] + u[n, 1]
             p2 = X[n, 2] + u[n, 2]
             g, nx, ny, nz, cx, cy, cz = shape_gap(kind, sp, p0, p1, p2)
+            g -= s_off[s]
             gap_out[s] = g
             a0 = s_avec[s, 0]
             a1 = s_avec[s, 1]

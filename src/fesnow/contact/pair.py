@@ -125,6 +125,8 @@ class _PairBase:
         self.area = np.zeros(sel.size)  # contact area of the step (area vector projected on the normal)
         self.s_kel = np.ascontiguousarray(slave.node_kel[sel])
         self.s_h = np.ascontiguousarray(slave.node_depth[sel])
+        off = slave.node_offset if slave.node_offset is not None else np.zeros(slave.nodes.size)
+        self.s_off = np.ascontiguousarray(off[sel])  # contact offset of the slave nodes (shell thickness)
 
     _NODE_STATE = ("ft", "slip", "kfz", "fn", "gap", "status", "area")  # per slave node, kept by node id
 
@@ -380,7 +382,7 @@ class NodeFacePair(_PairBase):
             self.rebuild(X, s.u)
         self._params_for_step(solver, dt)
         ck.node_face_contact(self.slaves, self.s_avec, self.s_nptr, self.s_nidx, self.s_fnorm, self.s_fkel, self.s_h,
-                             self.faces, self.f_kel, self.f_depth, self.f_off, self.f_flag, self.cptr, self.cand, X, s.u, s.v, solver.mass, solver.bc_map, self.par,
+                             self.s_off, self.faces, self.f_kel, self.f_depth, self.f_off, self.f_flag, self.cptr, self.cand, X, s.u, s.v, solver.mass, solver.bc_map, self.par,
                              self.opts.friction_law, self.fp, self.ft, self.slip, self.kfz, self.xi_last, self.face_last,
                              self.fs, self.mface, self.mN, self.wn, self.wv, self.wc, b, self.fn, self.gap,
                              self.status, self.area, self.u_build_s, self.xs, self.out)
@@ -447,7 +449,7 @@ class NodeShapePair(_PairBase):
         self._params_for_step(solver, dt)
         kind = self.body.shape_params(self.shape_index, self.sp)
         b = int(self.acc[A_BUF])
-        ck.node_shape_contact(self.slaves, self.s_avec, self.s_nptr, self.s_nidx, self.s_fnorm, self.s_fkel, self.s_h, kind, self.sp, self.body.x,
+        ck.node_shape_contact(self.slaves, self.s_avec, self.s_nptr, self.s_nidx, self.s_fnorm, self.s_fkel, self.s_h, self.s_off, kind, self.sp, self.body.x,
                               self.body.V, self.body.W, solver.model.X, s.u, s.v, solver.mass, solver.bc_map,
                               self.par, self.opts.friction_law, self.fp, self.ft, self.slip, self.kfz, self.fs, self.rc, b,
                               self.fn, self.gap, self.status, self.area, self.out)

@@ -10,11 +10,21 @@ x_xi x x_eta points out of the body; a triangle is a quad whose last two nodes c
   spring is proportional to its tributary area and a uniform gap carries a uniform pressure;
 * ``depth``  element depth V / A under the face (sqrt(A) for rigid facets), the scale of the largest
   penetration that still counts as contact and of the reported penetration ratio;
-* ``offset`` contact offset along the normal (0 for solids; half the thickness for shells, later);
+* ``offset`` contact offset along the normal: the distance from the face's nodes to the contact surface
+  (0 for solids and rigid facets; for a shell face, from the node surface to the shell's top (SPOS) or
+  bottom (SNEG) face, so h/2 for a mid-surface shell, and h or 0 with the section offset -0.5);
+* ``side``   +1 for a shell's SPOS face, -1 for its SNEG face, 0 for solid faces and rigid facets;
 * ``part``   index of the part the face belongs to (general contact pairs parts, not a part with itself);
 * ``body``   index of the rigid body owning the face, -1 for deformable faces;
 
-and per surface node: tributary area, and the mean depth and per-area penalty of its faces.
+and per surface node: tributary area, the mean depth, per-area penalty and offset of its faces.
+
+Shell parts (``ShellBlock``) give both faces of every element: SPOS (the node order, normal +n) and SNEG
+(reversed, normal -n), each with its offset. Used as a master, the two-sided surface needs nothing more:
+a slave node only sees the side whose normal opposes it. Used as a slave, a two-sided surface is split
+into its sides (:meth:`Surface.sides`, one contact pair each), because a node's area vector would
+otherwise sum to zero. A shell face's penalty per area is K / (longest diagonal) (LS-DYNA's shell rule),
+its depth max(h, sqrt(A)).
 :func:`exterior_faces` recomputes the faces of a block from its ``alive`` mask, so a surface can be
 rebuilt when elements erode (:meth:`Surface.from_blocks` again).
 """
@@ -48,6 +58,40 @@ def exterior_faces(conn: np.ndarray, alive: np.ndarray | None = None) -> tuple[n
     return (np.ascontiguousarray(f[idx]), live[idx // 6].astype(np.int64), (idx % 6).astype(np.int64))
 
 
+def is_shell(block) -> bool:
+    """A four-node shell block (``fesnow.elements.shell4.ShellBlock``)."""
+    return getattr(block, "cell_type", None) == "quad" and hasattr(block, "section")
+
+
+def shell_faces(block, X: np.ndarray):
+    """Both contact faces of every element of a shell block: (faces (2 ne, 4), offset, depth, 1/diag, side),
+    SPOS first (the element's node order) then SNEG (reversed). offset is the distance from the nodes to
+    the shell's top face along +n (SPOS) or to its bottom face along -n (SNEG): e + h/2 and h/2 - e, e the
+    mid-surface's position above the nodes (section offset included)."""
+    conn = np.asarray(block.conn, np.int64)
+    h = float(block.section.thickness)
+    e = float(block.section.eccentricity)
+    A = face_areas(conn, X)
+    p = X[conn]
+    diag = np.maximum(np.linalg.norm(p[:, 2] - p[:, 0], axis=1), np.linalg.norm(p[:, 3] - p[:, 1], axis=1))
+    ne = conn.shape[0]
+    faces = np.vstack([conn, conn[:, ::-1]])
+    off = np.concatenate([np.full(ne, e + 0.5 * h), np.full(ne, 0.5 * h - e)])
+    depth = np.tile(np.maximum(h, np.sqrt(A)), 2)
+    inv_d = np.tile(1.0 / np.maximum(diag, 1e-300), 2)
+    side = np.concatenate([np.ones(ne, np.int64), -np.ones(ne, np.int64)])
+    return np.ascontiguousarray(faces), off, depth, inv_d, side
+
+
+def _same_orientation(f, r) -> bool:
+    """r is a cyclic rotation of f (the same face with the same normal)."""
+    f, r = list(f), list(r)
+    if r[0] not in f:
+        return False
+    k = f.index(r[0])
+    return f[k:] + f[:k] == r
+
+
 def face_areas(faces: np.ndarray, x: np.ndarray) -> np.ndarray:
     """Areas of quads (nf, 4) at coordinates x: |d1 x d2| / 2 with the diagonals (exact for planar quads)."""
     if len(faces) == 0:
@@ -75,6 +119,7 @@ class Surface:
     part: np.ndarray
     body: np.ndarray
     part_names: list = field(default_factory=list)
+    side: np.ndarray | None = None  # per face: +1 shell SPOS, -1 shell SNEG, 0 otherwise (None: all 0)
     # per node
     nodes: np.ndarray | None = None
     node_area: np.ndarray | None = None
@@ -82,6 +127,7 @@ class Surface:
     node_kel: np.ndarray | None = None
     node_part: np.ndarray | None = None
     node_body: np.ndarray | None = None
+    node_offset: np.ndarray | None = None
 
     @property
     def nf(self) -> int:
@@ -90,12 +136,15 @@ class Surface:
     def finish(self) -> "Surface":
         """Per-node data: tributary area (a quarter of each face), mean depth and penalty of its faces."""
         f = self.faces
+        if self.side is None:
+            self.side = np.zeros(len(f), np.int64)
         nodes, inv = np.unique(f.reshape(-1), return_inverse=True)
         inv = inv.reshape(f.shape)
         nn = nodes.size
         area = np.zeros(nn)
         depth = np.zeros(nn)
         kel = np.zeros(nn)
+        off = np.zeros(nn)
         cnt = np.zeros(nn)
         for a in range(4):
             # a triangle (last node repeated) gives its repeated node two quarters: a third each is
@@ -103,11 +152,13 @@ class Surface:
             np.add.at(area, inv[:, a], 0.25 * self.area0)
             np.add.at(depth, inv[:, a], self.depth)
             np.add.at(kel, inv[:, a], self.kel)
+            np.add.at(off, inv[:, a], self.offset)
             np.add.at(cnt, inv[:, a], 1.0)
         self.nodes = nodes.astype(np.int64)
         self.node_area = area
         self.node_depth = depth / np.maximum(cnt, 1.0)
         self.node_kel = kel / np.maximum(cnt, 1.0)
+        self.node_offset = off / np.maximum(cnt, 1.0)
         part = np.full(nn, -1, np.int64)
         body = np.full(nn, -1, np.int64)
         for a in range(4):
@@ -127,9 +178,25 @@ class Surface:
 
         ``bulk_moduli[i]`` is the small-strain bulk modulus of block ``block_ids[i]``;
         ``part_index[i]`` its part number; ``alive[i]`` its erosion mask (None: all alive)."""
-        fl, kl, dl, pl = [], [], [], []
+        fl, kl, dl, pl, ol, sl = [], [], [], [], [], []
         for i, bi in enumerate(block_ids):
             b = model.blocks[bi]
+            if is_shell(b):  # both faces of every element, offset to the shell's top / bottom face
+                faces, off, depth, inv_d, side = shell_faces(b, model.X)
+                if restrict_faces is not None and len(faces):
+                    want = {}
+                    for r in np.asarray(restrict_faces).tolist():
+                        want.setdefault(tuple(sorted(r)), []).append(r)
+                    keep = np.array([any(_same_orientation(f, r) for r in want.get(tuple(sorted(f)), ()))
+                                     for f in faces.tolist()], bool)
+                    faces, off, depth, inv_d, side = faces[keep], off[keep], depth[keep], inv_d[keep], side[keep]
+                fl.append(faces)
+                kl.append(bulk_moduli[i] * inv_d)
+                dl.append(depth)
+                pl.append(np.full(len(faces), part_index[i], np.int64))
+                ol.append(off)
+                sl.append(side)
+                continue
             faces, el, _ = exterior_faces(b.conn, None if alive is None else alive[i])
             if restrict_faces is not None and len(faces):
                 want = {tuple(sorted(r)) for r in np.asarray(restrict_faces).tolist()}
@@ -141,13 +208,16 @@ class Surface:
             kl.append(bulk_moduli[i] * A / V)
             dl.append(V / np.maximum(A, 1e-300))
             pl.append(np.full(len(faces), part_index[i], np.int64))
+            ol.append(np.zeros(len(faces)))
+            sl.append(np.zeros(len(faces), np.int64))
         faces = np.concatenate(fl) if fl else np.zeros((0, 4), np.int64)
         A = face_areas(faces, model.X)
         nf = len(faces)
         srf = Surface(name, faces.astype(np.int64), A, np.concatenate(kl) if kl else np.zeros(0),
-                      np.concatenate(dl) if dl else np.zeros(0), np.zeros(nf),
+                      np.concatenate(dl) if dl else np.zeros(0), np.concatenate(ol) if ol else np.zeros(0),
                       np.concatenate(pl) if pl else np.zeros(0, np.int64),
-                      np.full(nf, -1, np.int64)).finish()
+                      np.full(nf, -1, np.int64),
+                      side=np.concatenate(sl) if sl else np.zeros(0, np.int64)).finish()
         srf.source = (model, list(block_ids), list(bulk_moduli), list(part_index), restrict_faces)
         srf.built_sig = tuple(int(model.blocks[bi].ne if alive is None else np.count_nonzero(alive[i]))
                               for i, bi in enumerate(block_ids))
@@ -162,6 +232,19 @@ class Surface:
         if self.source is None:
             return None
         return tuple(int(np.count_nonzero(state.blocks[bi]["alive"])) for bi in self.source[1])
+
+    @property
+    def two_sided(self) -> bool:
+        """Holds both faces (SPOS and SNEG) of shell elements."""
+        return self.side is not None and bool((self.side > 0).any() and (self.side < 0).any())
+
+    def sides(self) -> list[tuple[str, "Surface"]]:
+        """The surface as slave surfaces of one orientation each: [("", self)] for a solid, rigid or
+        one-sided surface; [("_spos", SPOS faces and any solid faces), ("_sneg", SNEG faces)] for a
+        two-sided shell surface."""
+        if not self.two_sided:
+            return [("", self)]
+        return [("_spos", self.subset(self.side >= 0)), ("_sneg", self.subset(self.side < 0))]
 
     def rebuilt(self, state) -> "Surface":
         """The same surface recomputed from the blocks' current ``alive`` masks (faces exposed by eroded
@@ -183,13 +266,20 @@ class Surface:
     @staticmethod
     def merge(name: str, surfaces: list["Surface"]) -> "Surface":
         cat = (lambda k: np.concatenate([getattr(s, k) for s in surfaces]))
+        for x in surfaces:
+            if x.side is None:
+                x.side = np.zeros(x.nf, np.int64)
         s = Surface(name, cat("faces"), cat("area0"), cat("kel"), cat("depth"), cat("offset"), cat("part"),
-                    cat("body"))
+                    cat("body"), side=cat("side"))
         return s.finish()
 
     def subset(self, mask: np.ndarray, name: str | None = None) -> "Surface":
-        return Surface(name or self.name, self.faces[mask], self.area0[mask], self.kel[mask], self.depth[mask],
-                       self.offset[mask], self.part[mask], self.body[mask], list(self.part_names)).finish()
+        side = np.zeros(self.nf, np.int64) if self.side is None else self.side
+        out = Surface(name or self.name, self.faces[mask], self.area0[mask], self.kel[mask], self.depth[mask],
+                      self.offset[mask], self.part[mask], self.body[mask], list(self.part_names),
+                      side=side[mask]).finish()
+        out.source, out.built_sig = None, None
+        return out
 
 
 def grid_facets(origin, size, divisions, normal_axis: int = 2, flip: bool = False):
