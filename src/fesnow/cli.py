@@ -55,6 +55,13 @@ def cmd_run(args) -> int:
         from fesnow.postproc_run import plot_run
         for p in plot_run(out):
             print(f"plot: {p}")
+    if case.data.get("wheel") and not args.no_report:  # a wheel protocol: the slip-traction report
+        from fesnow.report import build_report
+        summary = build_report([out], out / "report", plots_on=not args.no_plots)
+        for k, v in summary["series"].items():
+            print(f"{k}: peak Fx/Fz {v['peak_traction_coeff']}, slip at peak {v['slip_at_peak']}, "
+                  f"peak braking {v['peak_braking_coeff']}, r_e {v['r_e_m']}")
+        print(f"report: {out / 'report' / 'index.html'}")
     print(f"results in {out} ({time.perf_counter() - t0:.1f} s)")
     return 0
 
@@ -176,6 +183,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--resume", metavar="DIR", help="continue the interrupted run in DIR")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
     r.add_argument("--no-plots", action="store_true", help="do not draw the history plots")
+    r.add_argument("--no-report", action="store_true",
+                   help="a case with a [wheel] protocol writes DIR/report (fesnow report DIR); skip it")
     r.set_defaults(func=cmd_run)
 
     m = sub.add_parser("material", help="drive one material point along a homogeneous path",

@@ -104,6 +104,8 @@ def validate_case(raw: dict, path: Path | None = None) -> Case:
     validate_interactions(data, names)  # rigid bodies, couplings, contact, ties, stage.rigid
     from fesnow.elements.shell_case import validate_shell_parts
     validate_shell_parts(data, materials)  # S4R sections, rebar layers
+    from fesnow.wheel.case_schema import validate_wheel
+    validate_wheel(data, names)  # [wheel] and [stage.wheel]
     return Case(data, path, materials)
 
 
@@ -120,16 +122,39 @@ class Mesh:
 
 
 def build_mesh(case: Case) -> Mesh:
+    """The case's mesh: ``[mesh]`` and then each ``[[mesh.include]]`` (offset, sets prefixed by its name)."""
     m = case.data["mesh"]
-    if m.get("generator") == "box":
+    mesh = _mesh_source(case, m, "mesh")
+    for j, inc in enumerate(m["include"]):
+        mesh = merge_meshes(mesh, _mesh_source(case, inc, f"mesh.include[{j}]"), inc["name"], inc["offset_m"])
+    return mesh
+
+
+def _mesh_source(case: Case, m: dict, where: str) -> Mesh:
+    gen = m.get("generator")
+    if gen == "box":
         from fesnow.meshing.box import box_mesh
         X, conn, sets, surf = box_mesh(m["size_m"], m["divisions"], origin=m.get("origin_m", (0, 0, 0)))
         return Mesh(X, conn, {"all": np.arange(len(conn))}, sets, surf)
-    if m.get("generator") == "snow_bed":
+    if gen == "snow_bed":
         from fesnow.meshing.snow_bed import SnowBed, snow_bed_mesh
         keys = SnowBed.__dataclass_fields__
         X, conn, sets, surf = snow_bed_mesh(SnowBed(**{k: v for k, v in m.items() if k in keys}))
         return Mesh(X, conn, {"all": np.arange(len(conn))}, sets, surf)
+    if gen == "tire":
+        from fesnow.meshing.tire import as_imported_mesh, tire_preset
+        over = {}
+        if m.get("studs") is False:
+            over["studs"] = None
+        if m.get("rim_closing_travel_m") is not None:
+            over["rim_closing_travel_m"] = m["rim_closing_travel_m"]
+        if m.get("circumferential_segments") is not None:
+            over["res_n_circ"] = m["circumferential_segments"]
+        try:
+            im = as_imported_mesh(tire_preset(m.get("preset") or "coarse", **over))
+        except ValueError as e:
+            raise CaseError(f"{where}.generator = 'tire': {e}") from None
+        return _imported(im, f"{where}.generator = 'tire'")
     from fesnow.io.mesh_import import read_mesh
     f = Path(m["file"])
     if not f.is_absolute():
@@ -137,12 +162,17 @@ def build_mesh(case: Case) -> Mesh:
     try:
         im = read_mesh(f)
     except (ValueError, OSError) as e:
-        raise CaseError(f"mesh.file = {m['file']!r}: {e}") from None
+        raise CaseError(f"{where}.file = {m['file']!r}: {e}") from None
+    return _imported(im, f"{where}.file = {m['file']!r}")
+
+
+def _imported(im, where: str) -> Mesh:
+    """Hexahedra, shell quadrilaterals, rigid facets, sets and ``surf__`` surfaces of an imported mesh."""
     hexes = [(i, c) for i, (t, c, _) in enumerate(im.blocks) if t == "hexahedron"]
     from fesnow.elements.shell_case import shell_quads
     shell_conn, shell_sets = shell_quads(im)
     if not hexes and not len(shell_conn):
-        raise CaseError(f"mesh.file = {m['file']!r}: no hexahedra and no shell quadrilaterals in the mesh")
+        raise CaseError(f"{where}: no hexahedra and no shell quadrilaterals in the mesh")
     offs, conns, esets = 0, [], {"all": None}
     block_off = {}
     for i, c in hexes:
@@ -159,7 +189,36 @@ def build_mesh(case: Case) -> Mesh:
     sets = dict(im.node_sets)
     sets["all"] = np.arange(len(X))
     from fesnow.contact.build import mesh_facets
-    return Mesh(X, conn, esets, sets, {}, mesh_facets(im), shell_conn=shell_conn, shell_sets=shell_sets)
+    from fesnow.io.mesh_import import surfaces_from_element_sets
+    try:
+        surfaces = surfaces_from_element_sets(im)
+    except ValueError as e:
+        raise CaseError(f"{where}: {e}") from None
+    return Mesh(X, conn, esets, sets, surfaces, mesh_facets(im), shell_conn=shell_conn, shell_sets=shell_sets)
+
+
+def merge_meshes(a: Mesh, b: Mesh, name: str, offset) -> Mesh:
+    """``a`` with ``b`` appended (translated by ``offset``); b's sets, surfaces and facets are renamed
+    ``<name>_<key>`` and ``<name>`` holds all of b's elements and nodes."""
+    n0, e0, s0 = len(a.X), len(a.conn), len(a.shell_conn)
+    clash = [k for k in (name, *(f"{name}_{k}" for k in b.node_sets))
+             if k in a.node_sets or k in a.element_sets or k in a.surfaces]
+    if clash:
+        raise CaseError(f"mesh.include name = {name!r}: set {clash[0]!r} already exists in the mesh")
+
+    def ren(d, shift, whole=None):
+        out = {f"{name}_{k}": v + shift for k, v in d.items() if k != "all"}
+        if whole is not None:
+            out[name] = whole
+        return out
+    esets = {**a.element_sets, **ren(b.element_sets, e0, np.arange(e0, e0 + len(b.conn)))}
+    esets["all"] = np.arange(e0 + len(b.conn))
+    nsets = {**a.node_sets, **ren(b.node_sets, n0, np.arange(n0, n0 + len(b.X)))}
+    nsets["all"] = np.arange(n0 + len(b.X))
+    return Mesh(np.vstack([a.X, b.X + np.asarray(offset, float)]), np.vstack([a.conn, b.conn + n0]), esets, nsets,
+                {**a.surfaces, **ren(b.surfaces, n0)}, {**a.facets, **ren(b.facets, n0)},
+                shell_conn=np.vstack([a.shell_conn, b.shell_conn + n0]).astype(np.int64),
+                shell_sets={**a.shell_sets, **ren(b.shell_sets, s0), "all": np.arange(s0 + len(b.shell_conn))})
 
 
 def resolve_sets(case: Case, mesh: Mesh) -> tuple[dict, dict]:

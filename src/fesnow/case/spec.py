@@ -8,6 +8,7 @@ from .errors import CaseError
 from .schema import ListOf, MapOf, OneOf, Scalar, Table, Vector, non_negative, positive, unit_interval
 from fesnow.contact.case_schema import CASE_TABLES as _INTERACTION_TABLES, STAGE_TABLES as _STAGE_INTERACTION
 from fesnow.elements.shell_case import ROT_DOFS, SECTION, SHELL_FORMULATIONS  # S4R parts (docs/shells.md)
+from fesnow.wheel.case_schema import STAGE_WHEEL, WHEEL  # the wheel protocol (docs/tire_on_snow.md)
 
 SCHEMA_VERSION = 1
 DOFS = ("x", "y", "z")
@@ -44,7 +45,8 @@ def _amplitude_check(t, path):
 
 _GEN_KEYS = {"box": ("size_m", "divisions", "origin_m"),
              "snow_bed": ("length_m", "width_m", "depth_m", "band_width_m", "fine_m", "coarse_m",
-                          "fine_depth_m", "track_length_m", "growth")}
+                          "fine_depth_m", "track_length_m", "growth"),
+             "tire": ("preset", "studs", "rim_closing_travel_m", "circumferential_segments")}
 
 
 def _mesh_check(t, path):
@@ -74,8 +76,8 @@ def _bc_check(t, path):
 
 dof = OneOf(Scalar(S, choices=DOFS + ROT_DOFS), Vector(item=Scalar(S, choices=DOFS + ROT_DOFS)))  # r*: shells
 
-MESH = Table({
-    "generator": Scalar(S, default=None, choices=("box", "snow_bed"), doc="built-in mesh generator"),
+_MESH_SOURCE = {
+    "generator": Scalar(S, default=None, choices=("box", "snow_bed", "tire"), doc="built-in mesh generator"),
     "length_m": Scalar(F, default=None, check=positive, doc="snow_bed: along travel (x)"),
     "width_m": Scalar(F, default=None, check=positive, doc="snow_bed: lateral (y)"),
     "depth_m": Scalar(F, default=None, check=positive, doc="snow_bed: depth (z), surface at z = 0"),
@@ -88,7 +90,23 @@ MESH = Table({
     "size_m": Vector(3, default=None, item=Scalar(F, check=positive)),
     "divisions": Vector(3, default=None, item=Scalar(I, check=positive)),
     "origin_m": Vector(3, default=None),
+    "preset": Scalar(S, default=None, choices=("coarse", "fine"), doc="tire: 215/70 R17 preset (docs/tire_model.md)"),
+    "studs": Scalar((bool,), default=None, doc="tire: with the 120 studs (default true)"),
+    "rim_closing_travel_m": Scalar(F, default=None, check=non_negative, doc="tire: rim halves start this far out"),
+    "circumferential_segments": Scalar(I, default=None, check=positive, doc="tire: segments around"),
     "file": Scalar(S, default=None, doc="mesh file read with meshio (Abaqus .inp included)"),
+}
+
+MESH_INCLUDE = Table({
+    "name": Scalar(S, doc="prefix of this mesh's sets; its elements form the element set <name>"),
+    "offset_m": Vector(3, default=[0.0, 0.0, 0.0], doc="translation applied to this mesh"),
+    **_MESH_SOURCE,
+}, check=_mesh_check)
+
+MESH = Table({
+    **_MESH_SOURCE,
+    "include": ListOf(MESH_INCLUDE, default=[], doc="further meshes (a snow bed beside a tire mesh); their "
+                                                    "sets are named <name>_<set>"),
 }, check=_mesh_check)
 
 MATERIAL = Table({"law": Scalar(S, doc="material law name (fesnow material --list)")}, open=True)
@@ -211,6 +229,7 @@ STAGE = Table({
     "dt_max_s": Scalar(F, default=None, check=positive),
     "erosion": Scalar((bool,), default=True, doc="apply the parts' erosion rules in this stage"),
     **_STAGE_INTERACTION,  # [[stage.rigid]] dof drives of rigid bodies and couplings (docs/contact.md)
+    "wheel": Table(STAGE_WHEEL.fields, default=None, check=STAGE_WHEEL.check),  # axle drive of the stage
 })
 
 SOLVER = Table({
@@ -234,5 +253,6 @@ CASE = Table({
     "solver": Table(SOLVER.fields, default={}),
     "initial_stress": ListOf(INITIAL_STRESS, default=[]),
     **_INTERACTION_TABLES,  # rigid_body, coupling, contact, general_contact, tie (docs/contact.md)
+    "wheel": Table(WHEEL.fields, default=None),  # which body is the axle, parts the tire, pairs the ground
     "stage": ListOf(STAGE),
 })

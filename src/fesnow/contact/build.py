@@ -449,6 +449,8 @@ def stage_drives(stage: dict, amp_index) -> tuple[dict, dict]:
         for name in dofs:
             k = DOF_INDEX[name]
             drives.setdefault(d["body"], []).append((k, d["type"], d.get("value", 0.0), a))
+            if d.get("damping"):
+                drives[d["body"]].append((k, "damping", d["damping"], 0))
             if d.get("initial_velocity") is not None:
                 V, W = initial.get(d["body"], (None, None))
                 V = np.zeros(3) if V is None else V

@@ -18,6 +18,8 @@ def _one_of(t, path, keys):
 def _drive_check(t, path):
     if t["type"] not in ("free", "fixed") and "value" not in t:
         raise CaseError(f"{path}.value: required for type {t['type']!r}")
+    if "damping" in t and t["type"] not in ("free", "force"):
+        raise CaseError(f"{path}.damping: only for types 'free' and 'force' (got type {t['type']!r})")
     if "initial_velocity" in t and t["type"] != "free":
         raise CaseError(f"{path}.initial_velocity: only for type 'free' (got type {t['type']!r})")
 
@@ -143,6 +145,8 @@ RIGID_DRIVE = Table({
                                          "times the amplitude"),
     "amplitude": Scalar(S, default=None),
     "initial_velocity": Scalar(F, default=None, doc="type 'free': velocity at the stage start"),
+    "damping": Scalar(F, default=None, check=non_negative,
+                      doc="types 'free'/'force': dashpot c, load -c v (N s/m; N m s/rad for rotations)"),
 }, check=lambda t, p: _drive_check(t, p))
 
 def _group_check(t, path):

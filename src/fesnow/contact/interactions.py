@@ -62,6 +62,15 @@ class Interactions:
             row.update(b.history())
         return row
 
+    def free_residual(self) -> float:
+        """Norm of the out-of-balance force (and moment) on the free dofs of the rigid bodies, for the
+        dynamic-relaxation criterion (their slave nodes are prescribed dofs of the nodal residual)."""
+        r2 = 0.0
+        for b in self.bodies:
+            if hasattr(b, "free_residual"):
+                r2 += float(b.free_residual()) ** 2
+        return float(np.sqrt(r2))
+
     def point_fields(self, nn: int) -> dict:
         f: dict = {}
         for p in self.pairs:

@@ -227,6 +227,10 @@ class _PairBase:
         self.acc[A_PEAK_PENR] = 0.0
         self.acc[A_PEAK_PEN] = 0.0
 
+    def node_forces(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(slave nodes, this step's total contact force on each (ns, 3), its tangential part (ns, 3))."""
+        return self.slaves, self.fs[1 - int(self.acc[A_BUF])], self.ft
+
     def point_fields(self, nn: int, fields: dict) -> None:
         """Add this pair's nodal contact fields (pressure, shear, slip, status, gap) into ``fields``."""
         for k in ("contact_pressure", "contact_shear", "contact_slip", "contact_status"):

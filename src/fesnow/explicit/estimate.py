@@ -29,6 +29,8 @@ def estimate(case: Case, measure: bool = True) -> str:
                      f"mass {b.element_mass().sum():.4g} kg")
     from fesnow.contact.build import check_report
     lines += check_report(case, solver)  # rigid bodies (their 2 sqrt(m/k) step), contact pairs, ties
+    from fesnow.wheel.travel import check_bed_length
+    lines += check_bed_length(case, model)  # rolling stages fit the snow bed
     dt = solver.stable_dt()
     lines.append(f"stable time step: {dt:.4g} s (safety factor {solver.safety})")
     ns = None

@@ -156,6 +156,7 @@ class Solver:
         self.stage_t0 = self.state.t
         self.dt_max = np.inf
         self.mass_scaling = None  # dict(target_dt, blocks (indices), interval) or None
+        self.limits_dt = [True] * len(self.model.blocks)  # False: a solid block moved by constraints only
         self.dt_fixed = None
 
     def set_drive(self, *, bcs=(), loads=(), pressures=(), amplitudes=(), gravity=None, gravity_amp=-1,
@@ -220,7 +221,7 @@ class Solver:
         dtc = np.inf
         e = s.energy
         ehg = 0.0
-        for b, bs in zip(m.blocks, s.blocks):
+        for b, bs, lim in zip(m.blocks, s.blocks, self.limits_dt):
             b.compute(bs, m.X, s.u, s.v, s.buf, s.dt_prev, self.b1, self.b2)
             out = b.out
             codes = out[:, hk.OUT_ERR_CODE]
@@ -233,7 +234,8 @@ class Solver:
                 raise SolverError(f"{what} in element {el} of part {b.part!r} (block {b.name!r}, "
                                   f"nodes {b.conn[el].tolist()}) at t = {s.t:.6g} s, step {s.step}")
             nk.gather_add(b.nodes, b.ptr, b.idx_e, b.idx_a, bs["fe"], s.fint)
-            dtc = min(dtc, out[:, hk.OUT_DT].min())
+            if lim:
+                dtc = min(dtc, out[:, hk.OUT_DT].min())
             e.per_part_energy[b.name] += out[:, hk.OUT_WORK].sum()
             ehg += out[:, hk.OUT_EHG].sum()
             e.D_hg += out[:, hk.OUT_DHG].sum()
@@ -251,6 +253,8 @@ class Solver:
             return
         changed = False
         for bi in ms["blocks"]:
+            if not self.limits_dt[bi]:
+                continue
             b = self.model.blocks[bi]
             dte = self.state.blocks[bi]["dte"]
             phys = dte * np.sqrt(b.mass_scale)
@@ -263,11 +267,26 @@ class Solver:
             self.mass[:] = self.model.lumped_mass()
         ms["done"], ms["last"] = True, self.state.step
 
+    def nodal_kinetic_energy(self) -> float:
+        """1/2 sum m v^2 of the nodes (translations) at the current velocities."""
+        return 0.5 * float((self.mass[:, None] * self.state.v ** 2).sum())
+
+    def update_limiting_blocks(self) -> None:
+        """A solid block all of whose nodes' dofs are prescribed (a part made rigid, a fixed part) moves
+        with its constraints: it does not limit the stable step and is not mass-scaled. Call after
+        every change of the prescribed dofs (``stage_drive``)."""
+        self.limits_dt = [b.cell_type != "hexahedron" or not bool((self.bc_map[np.unique(b.conn)] >= 0).all())
+                          for b in self.model.blocks]
+
+    def _dt_blocks(self) -> float:
+        return min([float(bs["dte"].min()) for bs, lim in zip(self.state.blocks, self.limits_dt) if lim]
+                   + [np.inf])
+
     def added_mass(self) -> dict[str, float]:
         return {b.name: float((b.element_mass() * (b.mass_scale - 1.0)).sum()) for b in self.model.blocks}
 
     def stable_dt(self) -> float:
-        dt = min(float(bs["dte"].min()) for bs in self.state.blocks)
+        dt = self._dt_blocks()
         for con in self.constraints:
             if hasattr(con, "stable_dt"):
                 dt = min(dt, con.stable_dt(self))
@@ -309,7 +328,7 @@ class Solver:
         dtc = self.internal_forces()
         self._apply_mass_scaling()
         if self.mass_scaling is not None:
-            dtc = min(float(bs["dte"].min()) for bs in s.blocks)
+            dtc = self._dt_blocks()
         for con in self.constraints:  # e.g. a light rigid body on rubber: dt <= 2 sqrt(m/k)
             if hasattr(con, "stable_dt"):
                 dtc = min(dtc, con.stable_dt(self))

@@ -49,6 +49,7 @@ class StageResult:
     dt_max: float = 0.0
     criterion: dict = field(default_factory=dict)
     health: dict = field(default_factory=dict)
+    wheel: dict = field(default_factory=dict)  # the wheel protocol's stage summary (fesnow.wheel)
 
 
 def _dofs(d) -> list[int]:
@@ -64,6 +65,10 @@ def stage_drive(solver: Solver, case: Case, stage: dict) -> None:
     def amp_index(name):
         if name is None:
             return 0
+        if isinstance(name, dict):  # an amplitude made by a protocol (the wheel's sweep tables)
+            names.append(f"__anon{len(names)}__")
+            amps.append(amp.from_spec(name))
+            return len(amps) - 1
         if name not in names:
             names.append(name)
             amps.append(amp.from_spec(case.data["amplitudes"][name]))
@@ -90,6 +95,9 @@ def stage_drive(solver: Solver, case: Case, stage: dict) -> None:
     if inter:  # rigid-body dof drives ([[stage.rigid]]); their amplitudes join the list first
         from fesnow.contact.build import stage_drives
         rigid_drives = stage_drives(stage, amp_index)[0]
+        wheel = getattr(solver, "wheel", None)
+        if wheel is not None and stage.get("wheel"):  # the axle drive of [stage.wheel]
+            wheel.drives(stage, rigid_drives, amp_index, solver, getattr(solver, "wheel_r_e", 1.0))
     solver.set_drive(bcs=bcs, loads=loads, pressures=pressures, amplitudes=amps,
                      gravity=stage.get("gravity_mps2"),
                      alpha=relax.get("alpha_per_s", 0.0) if qs and relax["damping"] == "mass" else 0.0,
@@ -110,6 +118,7 @@ def stage_drive(solver: Solver, case: Case, stage: dict) -> None:
         except ValueError as e:
             from fesnow.case.errors import CaseError
             raise CaseError(f"stage {stage['name']!r}: {e}") from None
+    solver.update_limiting_blocks()
 
 
 def apply_initial_velocity(solver: Solver, stage: dict) -> None:
@@ -144,6 +153,13 @@ class StageRunner:
         self.interactions = build_interactions(case, self.model)  # rigid bodies, contact, ties
         if self.interactions:
             self.interactions.attach(self.solver)
+        self.wheel = None
+        if case.data.get("wheel"):  # the wheel protocol: axle drives and traction records
+            from fesnow.wheel.program import WheelProgram
+            from fesnow.wheel.travel import check_bed_length
+            check_bed_length(case, self.model)  # refuse a rolling stage that overruns its bed
+            self.wheel = WheelProgram(case, self.model, self.interactions)
+            self.solver.wheel = self.wheel
 
     # --- persistence ----------------------------------------------------------------------------
     def _extras(self) -> dict[str, np.ndarray]:
@@ -152,6 +168,8 @@ class StageRunner:
             ex[f"block{i}/mass_scale"] = b.mass_scale
         for k, v in self.interactions.state_arrays().items():  # bodies, friction springs, contact state
             ex[f"interactions/{k}"] = v
+        if self.wheel is not None:
+            ex.update(self.wheel.state_arrays())
         return ex
 
     def save_state(self, path: Path, meta: dict) -> None:
@@ -264,12 +282,19 @@ class StageRunner:
             if rf is not None:
                 self.load_state(self.out / "stages" / rf / "end_state.h5")
         t0_stage = ck_meta["stage_t0"] if ck_meta else solver.state.t
+        if self.wheel is not None:
+            self.wheel.stage_start(self, i, sdir, resumed=ck_meta is not None)
+            solver.wheel_r_e = self.wheel.r_e(self, i)[0]
         stage_drive(solver, case, stage)
         solver.stage_t0 = t0_stage
         if self.erosion:
             self.erosion.enabled = stage["erosion"]
         if ck_meta is None:
+            ke0 = solver.nodal_kinetic_energy()
             apply_initial_velocity(solver, stage)
+            if self.wheel is not None:
+                self.wheel.initial_velocity(stage, solver, solver.wheel_r_e)
+            solver.state.energy.E0 += solver.nodal_kinetic_energy() - ke0  # the stage's initial velocities
             res.t_start = t0_stage
         qs = stage["kind"] == "quasi_static"
         relax = stage["relaxation"]
@@ -312,6 +337,8 @@ class StageRunner:
                 st = solver.state
                 if st.t >= next_h - 1e-12 * h_dt:
                     hist.append(self.history_row(stage, i))
+                    if self.wheel is not None:
+                        self.wheel.sample(self, i)
                     next_h += h_dt
                     err = st.energy.balance_error()
                     if not np.isfinite(err):  # NaN energies: a NaN force on a prescribed dof, a NaN term
@@ -341,6 +368,8 @@ class StageRunner:
                     self.checkpoint(i, next_h, next_f, t0_stage)
                     hist.close()
                     fields.close()
+                    if self.wheel is not None:
+                        self.wheel.close()
                     self.write_status("interrupted", f"stopped in stage {stage['name']!r} at t = {st.t:.6g} s;"
                                       " continue with --resume")
                     raise RunInterrupted(f"run interrupted in stage {stage['name']!r} at t = {st.t:.6g} s; "
@@ -355,6 +384,8 @@ class StageRunner:
         # stage end: final history row and frame, end state, summary
         if not hist.as_arrays() or hist.as_arrays()["time"][-1] < solver.state.t:
             hist.append(self.history_row(stage, i))
+            if self.wheel is not None:
+                self.wheel.sample(self, i)
         if not fields.times.size or fields.times[-1] < solver.state.t:
             self.write_fields(fields)
         hist.close()
@@ -367,12 +398,16 @@ class StageRunner:
             res.criterion.setdefault("converged", True)
             res.criterion.update({"ke_ratio_limit": relax["ke_ratio"], "residual_limit": relax["residual"]})
         res.health = self.health()
+        if self.wheel is not None:
+            self.wheel.stage_end(self, i, sdir, res)
         self.save_state(sdir / "end_state.h5", {"stage": stage["name"]})
         self.checkpoint(i + 1, 0.0, 0.0, solver.state.t, started=False)
         self.write_status("running")
 
     def _fail(self, i, sdir, good: State, why: str) -> None:
         """Keep the last good state as the checkpoint of a failed run."""
+        if self.wheel is not None:
+            self.wheel.close()
         self.solver.state.copy_from(good)
         save_checkpoint(self.out / "last_good_state.h5",
                         {**good.arrays(), **{f"extra/{k}": v for k, v in self._extras().items()}},
@@ -395,8 +430,9 @@ class StageRunner:
         r = (s.fext + sv.mass[:, None] * sv.g_now - s.fint) * free
         ref = np.linalg.norm(s.fext + sv.mass[:, None] * sv.g_now + s.R)
         ref = max(ref, np.linalg.norm(s.fint), 1e-300)
+        rb = self.interactions.free_residual() if self.interactions else 0.0  # free dofs of rigid bodies
         return {"ke_ratio": float(e.E_kin / max(abs(e.E_int), 1e-300)),
-                "residual": float(np.linalg.norm(r) / ref), "time": s.t}
+                "residual": float(np.sqrt(np.linalg.norm(r) ** 2 + rb ** 2) / ref), "time": s.t}
 
     def history_row(self, stage: dict, i: int) -> dict:
         s = self.solver.state

@@ -87,6 +87,31 @@ class ImportedMesh:
         raise KeyError(f"no block {name!r} (blocks: {[b[2] for b in self.blocks]})")
 
 
+def surfaces_from_element_sets(im: ImportedMesh) -> dict[str, np.ndarray]:
+    """Surfaces stored as element sets ``surf__<surface>__<block>__<code>`` (how :func:`write_mesh`'s
+    callers write them; code S1..S6 for hexahedron faces in Abaqus numbering, SPOS/SNEG for the two
+    sides of a shell or facet): ``{surface: (nf, 4) node quads}``, outward as Abaqus defines them."""
+    from fesnow.elements.hex8_geometry import FACES
+    parts: dict[str, list[np.ndarray]] = {}
+    for key, (bi, ids) in im.element_sets.items():
+        base = key.split("@")[0]
+        if not base.startswith("surf__") or base.count("__") != 3:
+            continue
+        _, sname, _, code = base.split("__")
+        conn = np.asarray(im.blocks[bi][1])[np.asarray(ids)]
+        if code == "SPOS":
+            f = conn
+        elif code == "SNEG":
+            f = conn[:, ::-1]
+        elif code in ("S1", "S2", "S3", "S4", "S5", "S6") and conn.shape[1] == 8:
+            f = conn[:, FACES[int(code[1:]) - 1]]
+        else:
+            raise ValueError(f"element set {key!r}: face code {code!r} does not fit a "
+                             f"{im.blocks[bi][0]} block")
+        parts.setdefault(sname, []).append(np.asarray(f, np.int64))
+    return {k: np.vstack(v) for k, v in parts.items()}
+
+
 # --------------------------------------------------------------------------- Abaqus parser
 class _InpError(ValueError):
     pass

@@ -1008,6 +1008,15 @@ def tire_summary(mesh: TireMesh) -> dict:
     return _jsonable(d)
 
 
+def as_imported_mesh(mesh: TireMesh):
+    """The built tire as the :class:`fesnow.io.mesh_import.ImportedMesh` that reading its ``.inp`` gives
+    (surfaces as ``surf__`` element sets), without the file."""
+    from fesnow.io.mesh_import import ImportedMesh
+    esets = dict(mesh.element_sets)
+    esets.update(_surface_element_sets(mesh))
+    return ImportedMesh(mesh.points, list(mesh.blocks), dict(mesh.node_sets), esets, list(mesh.abaqus_types))
+
+
 def _surface_element_sets(mesh: TireMesh) -> dict[str, tuple[int, np.ndarray]]:
     out = {}
     for nm, recs in mesh.surface_faces.items():
@@ -1043,24 +1052,10 @@ def read_tire_mesh(path: str | Path) -> dict:
     names): returns ``{"mesh": ImportedMesh, "surfaces": {name: (nf, 4)}, "ties": {name: Tie},
     "summary": dict or None}``; ties are rebuilt by projection (belt_tie -> tread_inner,
     sidewall_tie -> bead_top) when those sets exist."""
-    from fesnow.io.mesh_import import read_mesh
+    from fesnow.io.mesh_import import read_mesh, surfaces_from_element_sets
 
     im = read_mesh(path)
-    surfaces: dict[str, list[np.ndarray]] = {}
-    for key, (bi, ids) in im.element_sets.items():
-        base = key.split("@")[0]
-        if not base.startswith("surf__"):
-            continue
-        _, sname, _, code = base.split("__")
-        conn = im.blocks[bi][1][ids]
-        if code == "SPOS":
-            f = conn
-        elif code == "SNEG":
-            f = conn[:, ::-1]
-        else:
-            f = conn[:, FACES[int(code[1:]) - 1]]
-        surfaces.setdefault(sname, []).append(f)
-    surf = {k: np.vstack(v) for k, v in surfaces.items()}
+    surf = surfaces_from_element_sets(im)
     ties = {}
     pairs = (("belt_tread", "belt_tie", "tread_inner"), ("sidewall_bead", "sidewall_tie", "bead_top"))
     for tname, slave, master in pairs:

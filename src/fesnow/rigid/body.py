@@ -152,6 +152,7 @@ class RigidBody:
         self.drive_amp = np.zeros(6, np.int64)
         self.load_value = np.zeros(6)
         self.load_amp = np.zeros(6, np.int64)
+        self.damping = np.zeros(6)  # dashpot on free dofs: load -c v (N s/m, N m s/rad)
         self.idx = np.zeros((0, 3), np.int64)
         self.f_contact = np.zeros(3)
         self.m_contact = np.zeros(3)
@@ -241,14 +242,18 @@ class RigidBody:
 
     # --- stage drive ----------------------------------------------------------------------------
     def set_drive(self, solver, entries=()) -> None:
-        """entries: (dof index 0..5, kind, value, amplitude index); loads: kind 'force'."""
+        """entries: (dof index 0..5, kind, value, amplitude index); loads: kind 'force'; a dashpot on a
+        free dof: kind 'damping' (value c, the load -c v)."""
         self.drive_kind[:] = FREE
         self.drive_value[:] = 0.0
         self.drive_amp[:] = 0
         self.load_value[:] = 0.0
         self.load_amp[:] = 0
+        self.damping[:] = 0.0
         for d, kind, value, a in entries:
-            if kind == "force":
+            if kind == "damping":
+                self.damping[d] = value
+            elif kind == "force":
                 self.load_value[d] = value
                 self.load_amp[d] = a
             else:
@@ -304,7 +309,7 @@ class RigidBody:
         c = Q @ self.c0
         S = self.M0 * c + r[7:10]
         J = Q @ self.J0 @ Q.T + r[10:19].reshape(3, 3)
-        load = self.load_value * solver.amp_now[self.load_amp]
+        load = self.load_value * solver.amp_now[self.load_amp] - self.damping * np.concatenate([V, W])
         F = r[0:3] + self.f_contact + load[:3] + self.M0 * solver.g_now
         Mo = r[3:6] + self.m_contact + load[3:] + np.cross(c, self.M0 * solver.g_now)
         A = np.zeros((6, 6))
@@ -377,6 +382,24 @@ class RigidBody:
         self.m_contact[:] = 0.0
         self.k_contact[1] = self.k_contact[0]
         self.k_contact[0] = 0.0
+
+    def free_residual(self) -> float:
+        """|resultant| on the free dofs (force, and moment divided by the body's radius of gyration
+        sqrt(J/M) so that it is a force too): zero in static equilibrium."""
+        free = self.drive_kind == FREE
+        if not free.any():
+            return 0.0
+        r = self.state[S_RES:S_RES + 6].copy()
+        if free[3:].any():
+            M, S, J = self.mass_properties_cached()
+            rg = np.sqrt(max(float(np.trace(J)) / 3.0, 1e-300) / max(M, 1e-300))
+            r[3:] /= rg
+        return float(np.linalg.norm(r[free]))
+
+    def mass_properties_cached(self):
+        r = self._res
+        Q = self.Q
+        return self.M0 + r[6], self.M0 * (Q @ self.c0) + r[7:10], Q @ self.J0 @ Q.T + r[10:19].reshape(3, 3)
 
     # --- stable time step -----------------------------------------------------------------------
     def attached_stiffness(self, solver) -> tuple[float, float]:

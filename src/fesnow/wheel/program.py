@@ -1,0 +1,362 @@
+"""The wheel protocol at run time: the axle drives of each ``[stage.wheel]`` and the records a field
+test gives (docs/tire_on_snow.md).
+
+Drives (the axle is the reference node of ``[wheel].body``; x along travel, z up, +omega about +y rolls
+forward):
+
+* ``load``: x, y and the rotations fixed, the height free under the dead load; ``press``: the height
+  prescribed (``displacement_m`` x amplitude); ``hold``: all fixed;
+* ``free_rolling``: towed at ``speed_mps``, starting to roll at omega = V/r (r = R - deflection/3 from an
+  earlier load stage, the usual estimate for a radial tire), spin free (torque free), height free under
+  the load: r_e = mean V / mean omega over the measuring window;
+* ``sweep``: V and omega linear in stage time from the start to the end values (the thesis: 13.3 -> 0 m/s
+  while omega 0 -> 42 rad/s), height free; the tire starts with the start velocity field (no impulse);
+* ``steady_slip``: V = speed_mps and omega from the slip ratio s and r_e (omega = V (1 + s)/r_e for
+  s < 0, V/((1 - s) r_e) for s >= 0), both with a smooth start, height free.
+
+The dead load is what the ground carries at equilibrium: with gravity on, the axle force is
+-(load) minus the weight of the wheel (tire, rim, studs and any added mass). The vertical dashpot
+``vertical_damping_Ns_per_m`` damps the bounce of the free height.
+
+Records, per history output of the stage (``stages/<name>/``): ``loading.csv`` (load mode: load,
+ground force, deflection, contact area), ``traction.csv``/``traction.h5`` (the other modes; columns
+:data:`fesnow.traction.TRACTION_COLUMNS` then the checks), ``footprint.npz`` (time-averaged contact
+pressure and shear in the wheel frame). The forces are those of the ground on the tire, from the
+pairs named in ``[wheel].ground_contacts`` (a pair whose slave nodes are the ground's counts with the
+opposite sign). Stage summaries (vertical stiffness, loaded radius, r_e, steady-slip means, added axle
+inertia) go into ``run.json`` under each stage's ``wheel``.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from fesnow.io.history import HistoryWriter
+from fesnow.traction import CONTACT_PRESSURE_THRESHOLD_PA, FootprintAccumulator, TractionRecorder, \
+    effective_rolling_radius
+
+X_, Y_, Z_, RX, RY, RZ = range(6)
+SINKAGE_DEFAULT = {"load": False, "free_rolling": False, "press": True, "sweep": True, "steady_slip": True,
+                   "hold": True}
+
+
+def rider_momentum(b) -> np.ndarray:
+    """Momentum of a carried rigid body's own mass (its nodes' masses are counted with the tire)."""
+    M0 = np.asarray(getattr(b, "M0", 0.0), float)
+    V = np.asarray(b.V, float).reshape(-1, 3)
+    return (M0.reshape(-1, 1) * V).sum(axis=0)
+
+
+def steady_omega(V: float, slip: float, r_e: float) -> float:
+    """omega with slip s = (omega r_e - V)/max(|omega r_e|, |V|) at speed V >= 0."""
+    return V * (1.0 + slip) / r_e if slip < 0 else V / ((1.0 - slip) * r_e)
+
+
+class WheelProgram:
+    """Drives and records of the ``[stage.wheel]`` tables; one per run (``StageRunner.wheel``)."""
+
+    def __init__(self, case, model, interactions):
+        self.case = case
+        w = case.data["wheel"]
+        self.spec = w
+        self.model = model
+        self.body = interactions.body(w["body"])
+        tire = np.zeros(model.nn, bool)
+        for b in model.blocks:
+            if b.part in w["tire_parts"]:
+                tire[b.conn.reshape(-1)] = True
+        tire[self.body.nodes] = True
+        self.riders = []  # other rigid bodies carried by the tire (studs)
+        for b in interactions.bodies:
+            nodes = getattr(b, "nodes", np.zeros(0, np.int64))
+            if b is not self.body and nodes.size and tire[nodes].any():
+                self.riders.append(b)
+                tire[nodes] = True
+        self.tire = tire
+        self.tire_nodes = np.nonzero(tire)[0]
+        self.pairs = []
+        for name in w["ground_contacts"]:
+            found = [p for p in interactions.pairs if p.name == name or p.name.startswith(name + "_")]
+            for p in found:
+                self.pairs.append((p, 1.0 if tire[p.slaves].mean() > 0.5 else -1.0))
+        self._reset()
+
+    def _reset(self):
+        self.stage = None
+        self.writer = None
+        self.footprint = None
+        self.prev = None
+        self.rows = []
+        self.r_free = np.nan
+        self.state = np.zeros(8)  # [P_prev(3), t_prev, r_free, has_prev, spare, spare] for checkpoints
+
+    # --- drives -----------------------------------------------------------------------------------
+    def wheel_mass(self, solver) -> float:
+        return float(solver.mass[self.tire_nodes].sum() + self.body.M0
+                     + sum(float(np.sum(getattr(b, "M0", 0.0))) for b in self.riders))
+
+    def r_e(self, runner, i: int) -> tuple[float, str]:
+        """Effective rolling radius for stage i: the latest completed free-rolling stage, else
+        ``[wheel].r_e_m``, else the loaded radius of a load stage, else the unloaded radius."""
+        done = [r for r in runner.results[:i] if r.status == "completed"]
+        for key, src in (("r_e_m", "free rolling"),):
+            for r in reversed(done):
+                if getattr(r, "wheel", {}).get(key):
+                    return float(r.wheel[key]), f"{src} stage {r.name!r}"
+        if self.spec.get("r_e_m"):
+            return float(self.spec["r_e_m"]), "wheel.r_e_m"
+        for r in reversed(done):
+            lw = getattr(r, "wheel", {})
+            if lw.get("loaded_radius_m") and lw.get("unloaded_radius_m"):  # R - delta/3 (radial tire, estimate)
+                return (float(2.0 * lw["unloaded_radius_m"] + lw["loaded_radius_m"]) / 3.0,
+                        f"estimate R - deflection/3 from stage {r.name!r}")
+        x = self.model.X[self.tire_nodes]
+        return float(np.sqrt(x[:, 0] ** 2 + x[:, 2] ** 2).max()), "unloaded radius"
+
+    def drives(self, stage: dict, entries: dict, amp_index, solver, r_e: float) -> None:
+        """Append the axle's (dof, kind, value, amplitude) entries of this stage to ``entries``."""
+        ws = stage["wheel"]
+        mode = ws["mode"]
+        d = entries.setdefault(self.body.name, [])
+        T = stage["duration_s"]
+        g = np.asarray(stage.get("gravity_mps2") or (0.0, 0.0, 0.0), float)
+        load = -ws["vertical_load_N"] - self.wheel_mass(solver) * g[2]
+
+        def fixed(*dofs):
+            d.extend((k, "fixed", 0.0, 0) for k in dofs)
+
+        def free_height(amp=0):
+            d.append((Z_, "force", load, amp))
+            if ws["vertical_damping_Ns_per_m"]:
+                d.append((Z_, "damping", ws["vertical_damping_Ns_per_m"], 0))
+
+        ramp = amp_index({"type": "smooth_step", "t1_s": ws["ramp_s"]}) if ws["ramp_s"] > 0 else 0
+        if mode == "hold":
+            fixed(X_, Y_, Z_, RX, RY, RZ)
+        elif mode == "press":
+            fixed(X_, Y_, RX, RY, RZ)
+            d.append((Z_, "displacement", ws["displacement_m"], amp_index(ws.get("amplitude"))))
+        elif mode == "load":
+            fixed(X_, Y_, RX, RY, RZ)
+            free_height(amp_index(ws.get("load_amplitude")))
+        elif mode == "free_rolling":  # starts rolling (initial_velocity): speed held, spin free
+            fixed(Y_, RX, RZ)
+            d.append((X_, "velocity", ws["speed_mps"], 0))
+            free_height()
+        elif mode == "sweep":
+            fixed(Y_, RX, RZ)
+            (V0, V1), (w0, w1) = ws["speed_mps"], ws["omega_radps"]
+            d.append((X_, "velocity", 1.0, amp_index({"type": "table", "time_s": [0.0, T], "value": [V0, V1]})))
+            d.append((RY, "velocity", 1.0, amp_index({"type": "table", "time_s": [0.0, T], "value": [w0, w1]})))
+            free_height()
+        elif mode == "steady_slip":
+            fixed(Y_, RX, RZ)
+            V = ws["speed_mps"]
+            d.append((X_, "velocity", V, ramp))
+            d.append((RY, "velocity", steady_omega(V, ws["slip"], r_e), ramp))
+            free_height()
+
+    def initial_velocity(self, stage: dict, solver, r_e: float) -> None:
+        """A sweep starts moving: the tire's velocity field V0 e_x + omega0 e_y x r (no impulse); free
+        rolling starts rolling at V0 = speed_mps, omega0 = V0/r_e (then settles to its own r_e)."""
+        ws = stage.get("wheel")
+        if not ws or ws["mode"] not in ("sweep", "free_rolling"):
+            return
+        if ws["mode"] == "sweep":
+            V0, w0 = ws["speed_mps"][0], ws["omega_radps"][0]
+        else:
+            V0 = ws["speed_mps"]
+            w0 = V0 / r_e
+        c = self.body.x
+        s = solver.state
+        r = self.model.X[self.tire_nodes] + s.u[self.tire_nodes] - c
+        W = np.array([0.0, w0, 0.0])
+        s.v[self.tire_nodes] = np.array([V0, 0.0, 0.0]) + np.cross(W, r)
+        for b, bs in zip(self.model.blocks, s.blocks):  # shell nodes spin with the wheel
+            if "omega" in bs and b.part in self.spec["tire_parts"]:
+                bs["omega"][:] = W
+        for b in [self.body] + self.riders:
+            if hasattr(b, "set_initial_velocity"):
+                if b is self.body:
+                    b.set_initial_velocity(np.array([V0, 0.0, 0.0]), W)
+                else:
+                    b.set_initial_velocity(np.array([V0, 0.0, 0.0]) + np.cross(W, np.asarray(b.x) - c), W)
+
+    # --- records ------------------------------------------------------------------------------------
+    def stage_start(self, runner, i: int, sdir, resumed: bool) -> None:
+        self._reset()
+        stage = runner.case.stages[i]
+        ws = stage.get("wheel")
+        if not ws:
+            return
+        self.stage = stage
+        self.index = i
+        self.r_e_value, self.r_e_source = self.r_e(runner, i)
+        fp = self.spec["footprint"]
+        if ws["mode"] != "hold":
+            self.footprint = FootprintAccumulator(tuple(fp["x_range_m"]), tuple(fp["y_range_m"]), *fp["cells"])
+        mode = "a" if resumed else "w"
+        if ws["mode"] == "load":
+            self.writer = HistoryWriter(sdir / "loading.h5", sdir / "loading.csv", time_key="time_s", mode=mode)
+        else:
+            self.writer = TractionRecorder(sdir, mode=mode).writer
+        if resumed:
+            self.writer.truncate_after(runner.solver.state.t)
+        else:
+            x = self.model.X[self.tire_nodes] + runner.solver.state.u[self.tire_nodes]
+            self.state[4] = self.body.x[2] - x[:, 2].min()  # unloaded radius at the stage start
+        self.r_free = self.state[4]
+
+    def close(self) -> None:
+        """Flush the stage's record (an interrupted or failed run keeps what it has)."""
+        if self.writer is not None:
+            self.writer.close()
+
+    def state_arrays(self) -> dict[str, np.ndarray]:
+        out = {"wheel/state": self.state}
+        return out
+
+    def _ground_forces(self, solver):
+        """(positions, f_normal, f_tangential, area) per contact node, ground on tire."""
+        xs, fn, ft, ar = [], [], [], []
+        s = solver.state
+        for p, sign in self.pairs:
+            sl, f, t = p.node_forces()
+            xs.append(self.model.X[sl] + s.u[sl])
+            fn.append(sign * (f - t))
+            ft.append(sign * t)
+            ar.append(p.area)
+        if not xs:
+            z = np.zeros((0, 3))
+            return z, z, z, np.zeros(0)
+        return np.vstack(xs), np.vstack(fn), np.vstack(ft), np.concatenate(ar)
+
+    def sample(self, runner, i: int) -> None:
+        if self.stage is None:
+            return
+        solver = runner.solver
+        s = solver.state
+        ws = self.stage["wheel"]
+        mode = ws["mode"]
+        t = s.t - solver.stage_t0
+        pos, fn, ft, area = self._ground_forces(solver)
+        c = self.body.x.copy()
+        if self.footprint is not None and self.prev_t() is not None and t > self.prev_t():
+            self.footprint.add(t - self.prev_t(), pos, c, fn, ft)
+        Fn, Ft = fn.sum(axis=0), ft.sum(axis=0)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            p = np.linalg.norm(fn, axis=1) / np.where(area > 0, area, np.inf)
+        in_contact = p > CONTACT_PRESSURE_THRESHOLD_PA
+        A = float(area[in_contact].sum())
+        if mode == "load":
+            Fz = float(Fn[2] + Ft[2])
+            z_contact = float(pos[in_contact, 2].mean()) if in_contact.any() else np.nan
+            defl = self.r_free - (c[2] - z_contact) if in_contact.any() else 0.0
+            row = {"time_s": t, "load_N": -float(self.body.load_value[Z_] * solver.amp_now[self.body.load_amp[Z_]]),
+                   "Fz_N": Fz, "deflection_m": defl, "contact_area_m2": A, "centre_z_m": float(c[2]),
+                   "loaded_radius_m": float(c[2] - z_contact) if in_contact.any() else np.nan}
+            self.writer.append(row)
+            self.rows.append(row)
+            self.state[3] = t
+            return
+        # momentum of the wheel (tire nodes with their lumped masses, plus the bodies' own masses)
+        m = solver.mass[self.tire_nodes]
+        P = (m[:, None] * s.v[self.tire_nodes]).sum(axis=0) + self.body.M0 * self.body.V
+        for b in self.riders:  # the studs' own masses
+            P = P + rider_momentum(b)
+        rate = None
+        if self.state[5] and t > self.state[3]:
+            rate = (P - self.state[0:3]) / (t - self.state[3])
+        self.state[0:3] = P
+        self.state[3] = t
+        self.state[5] = 1.0
+        from fesnow.rigid.body import S_REAC
+        reac = self.body.state[S_REAC:S_REAC + 6]
+        kinds = self.body.drive_kind
+        torque = float(reac[RY]) if kinds[RY] != 0 else 0.0
+        sink = ws.get("sinkage")
+        sink = SINKAGE_DEFAULT[mode] if sink is None else sink
+        zs = self.spec.get("snow_surface_z_m") if sink else None
+        zmin = float((self.model.X[self.tire_nodes, 2] + s.u[self.tire_nodes, 2]).min())
+        from fesnow.traction import traction_row
+        row = traction_row(t, f_normal=fn, f_tangential=ft, V=float(self.body.V[0]), omega=float(self.body.W[1]),
+                           r_e=self.r_e_value, pressure=p, nodal_area=area, positions=pos, wheel_centre=c,
+                           axle_torque_Nm=torque, z_surface=zs, tire_z_min=zmin if zs is not None else None,
+                           axle_force=reac[:3], momentum_rate=rate if rate is not None else None,
+                           extras={"centre_z_m": float(c[2]), "Fy_N": float(Fn[1] + Ft[1])})
+        self.writer.append(row)
+        self.rows.append(row)
+
+    def prev_t(self):
+        return self.state[3] if (self.state[5] or self.rows) else None
+
+    def stage_end(self, runner, i: int, sdir, res) -> None:
+        if self.stage is None:
+            return
+        ws = self.stage["wheel"]
+        mode = ws["mode"]
+        self.writer.close()
+        if self.footprint is not None and self.footprint.total_time > 0:
+            self.footprint.save(sdir / "footprint.npz")
+        out = {"mode": mode, "r_e_m_used": self.r_e_value, "r_e_source": self.r_e_source,
+               "added_axle_inertia_kgm2": self.added_axle_inertia(runner.solver)}
+        rows = self._rows(sdir, mode)
+        if mode == "load" and rows:
+            out.update(self._load_summary(rows, ws["vertical_load_N"]))
+            out["unloaded_radius_m"] = float(self.r_free)
+        elif rows and mode in ("free_rolling", "steady_slip"):
+            t = rows["time_s"]
+            T = self.stage["duration_s"]
+            t0 = T - ws["measure_s"] if ws.get("measure_s") else 0.5 * T
+            sel = t >= t0
+            if mode == "free_rolling":
+                try:
+                    det = effective_rolling_radius({"time_s": t, "V_mps": rows["V_mps"], "omega_radps":
+                                                    rows["omega_radps"]}, (t0, t[-1]), return_details=True)
+                    out["r_e_m"] = det["r_e_m"]
+                    out["r_e_spread"] = det["spread"]
+                except ValueError as e:
+                    out["r_e_error"] = str(e)
+            for k in ("slip", "Fx_N", "Fz_N", "DP_N", "RR_N", "My_Nm", "Fx_Fz", "DP_Fz", "RR_Fz", "sinkage_m"):
+                if k in rows and sel.any():
+                    out[f"mean_{k}"] = float(np.nanmean(rows[k][sel]))
+            out["measure_window_s"] = [float(t0), float(T)]
+        res.wheel = out
+        res.health["added_axle_inertia_kgm2"] = out["added_axle_inertia_kgm2"]
+        pens = [p.health()["max_penetration_m"] for p, _ in self.pairs]
+        if pens:
+            res.health["max_penetration_m"] = float(max(pens))
+        self.stage = None
+
+    @staticmethod
+    def _rows(sdir, mode) -> dict:
+        from fesnow.io.history import read_history
+        f = sdir / ("loading.h5" if mode == "load" else "traction.h5")
+        return read_history(f) if f.exists() else {}
+
+    @staticmethod
+    def _load_summary(rows: dict, load: float) -> dict:
+        F, d = rows["Fz_N"], rows["deflection_m"]
+        out = {"Fz_end_N": float(F[-1]), "deflection_end_m": float(d[-1]),
+               "contact_area_end_m2": float(rows["contact_area_m2"][-1]),
+               "loaded_radius_m": float(rows["loaded_radius_m"][-1])}
+        sel = (F > 0.3 * load) & (F < 1.05 * load) & np.isfinite(d)
+        if sel.sum() >= 3 and np.ptp(d[sel]) > 0:
+            k = np.polyfit(d[sel], F[sel], 1)[0]
+            out["vertical_stiffness_N_per_mm"] = float(k / 1000.0)
+        return out
+
+    def added_axle_inertia(self, solver) -> float:
+        """Sum of the mass-scaling mass times its squared distance from the axle (kg m^2)."""
+        c = self.body.x
+        tot = 0.0
+        for b in self.model.blocks:
+            if b.part not in self.spec["tire_parts"]:
+                continue
+            w = getattr(b, "nodal_mass_w", None)
+            if w is None:
+                continue
+            madd = b.element_mass() * (b.mass_scale - 1.0)
+            x = self.model.X[b.conn] + solver.state.u[b.conn] - c
+            r2 = x[..., 0] ** 2 + x[..., 2] ** 2
+            tot += float((madd[:, None] * w[:, : b.conn.shape[1]] * r2).sum())
+        return tot
