@@ -167,13 +167,20 @@ def test_staged_tire_on_road_writes_the_wheel_records(tmp_path):
     load["relaxation"] = {"ke_ratio": 1e-2, "residual": 5e-2}
     sweep = _stage("roll", "sweep", 3e-3, speed_mps=[2.0, 1.0], omega_radps=[0.0, 6.0],
                    vertical_load_N=3000.0, vertical_damping_Ns_per_m=3000.0)
-    for st in (inflate, load, sweep):
+    steady = _stage("steady", "steady_slip", 2e-3, speed_mps=1.0, slip=0.2, ramp_s=1e-3, measure_s=1e-3,
+                    vertical_load_N=3000.0, vertical_damping_Ns_per_m=3000.0)
+    steady["restart_from"] = "load"
+    for st in (inflate, load, sweep, steady):
         st["mass_scaling"] = {"target_dt_s": 1e-5, "parts": ["rim_strip"]}
-    raw = _tire_case([inflate, load, sweep], amplitudes={"ramp": {"type": "smooth_step", "t1_s": 3e-3}})
+    raw = _tire_case([inflate, load, sweep, steady], amplitudes={"ramp": {"type": "smooth_step", "t1_s": 3e-3}})
     case = validate_case(raw)
     runner = StageRunner(case, tmp_path, progress=False)
     res = runner.run()
-    assert [r.status for r in res] == ["completed"] * 3
+    assert [r.status for r in res] == ["completed"] * 4
+    # steady slip: omega from the slip and the r_e estimate R - deflection/3 of the load stage
+    ws = res[3].wheel
+    assert ws["r_e_source"].startswith("estimate") and ws["mean_slip"] == pytest.approx(0.2, abs=1e-9)
+    assert ws["r_e_m_used"] == pytest.approx((2 * res[1].wheel["unloaded_radius_m"] + res[1].wheel["loaded_radius_m"]) / 3)
     cols, ld = _read_csv(tmp_path / "stages/load/loading.csv")
     assert {"time_s", "load_N", "Fz_N", "deflection_m", "contact_area_m2"} <= set(cols)
     assert ld["Fz_N"][-1] == pytest.approx(3000.0, rel=0.25)

@@ -441,6 +441,12 @@ def rotation_patches(nodes, master_faces, X, tol, normals=None):
     cnt = np.zeros(len(nodes), np.int64)
     Nrm = np.zeros((len(nodes), 3)) if normals is None else np.ascontiguousarray(normals, float)
     _patch_faces(P, Nrm, master_faces, X, cptr, cand, tol, out, cnt)
+    if normals is not None and (cnt == 0).any():  # an edge standing on the face: its normal is in-plane
+        miss = np.nonzero(cnt == 0)[0]
+        o2, c2 = np.full((miss.size, 8), -1, np.int64), np.zeros(miss.size, np.int64)
+        cp2, ca2 = _candidates(P[miss], master_faces, X, tol)
+        _patch_faces(np.ascontiguousarray(P[miss]), np.zeros((miss.size, 3)), master_faces, X, cp2, ca2, tol, o2, c2)
+        out[miss], cnt[miss] = o2, c2
     ptr = [0]
     col = []
     for k in range(len(nodes)):  # set-up only

@@ -329,6 +329,8 @@ class StageRunner:
                 try:
                     dt = solver.step(t_end)
                 except SolverError:
+                    hist.close()
+                    fields.close()
                     self._fail(i, sdir, good, "error")
                     raise
                 res.steps += 1
@@ -342,12 +344,16 @@ class StageRunner:
                     next_h += h_dt
                     err = st.energy.balance_error()
                     if not np.isfinite(err):  # NaN energies: a NaN force on a prescribed dof, a NaN term
+                        hist.close()
+                        fields.close()
                         self._fail(i, sdir, good, "NaN energy")
                         raise SolverError(f"the energy balance is {err} (NaN or Inf energies) at t = {st.t:.6g} s "
                                           f"in stage {stage['name']!r}: {st.energy.as_dict()}")
                     if err > self.energy_limit and max(st.energy.E_kin, st.energy.E_int) > 0 \
                             and st.step > 100:
                         t_bad = st.t
+                        hist.close()
+                        fields.close()
                         self._fail(i, sdir, good, "runaway energy")
                         raise SolverError(f"energy-balance error {err:.3g} exceeds solver.energy_error_limit "
                                           f"= {self.energy_limit} at t = {t_bad:.6g} s in stage "

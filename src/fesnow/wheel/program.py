@@ -355,8 +355,8 @@ class WheelProgram:
             w = getattr(b, "nodal_mass_w", None)
             if w is None:
                 continue
-            madd = b.element_mass() * (b.mass_scale - 1.0)
+            madd = b.props[0] * (b.mass_scale - 1.0)[:, None] * w  # nodal shares of the added mass
             x = self.model.X[b.conn] + solver.state.u[b.conn] - c
             r2 = x[..., 0] ** 2 + x[..., 2] ** 2
-            tot += float((madd[:, None] * w[:, : b.conn.shape[1]] * r2).sum())
+            tot += float((madd * r2).sum())
         return tot
