@@ -10,7 +10,8 @@ Run directory contract (what the staged tire run writes; see docs/report.md)::
                                        "studded"?: bool, "series"?: str}]}
     stages/<stage>/traction.csv       rolling channels (fesnow.traction.TRACTION_COLUMNS first); an
                                       optional column ``measuring`` (1/0) marks the measuring windows
-                                      of the steady-slip mode
+                                      of the steady-slip mode; a stage whose run.json ``wheel.mode``
+                                      is neither "sweep" nor "steady_slip" is not a slip-curve series
     stages/<stage>/loading.csv        loading stage: deflection_m, Fz_N[, contact_area_m2]
     stages/<stage>/footprint.npz      fesnow.traction.FootprintAccumulator.save
     stages/<stage>/history.csv|h5     solver history (energies, eroded_mass_kg, max_penetration_m ...)
@@ -144,6 +145,9 @@ def load_run(path: str | Path) -> RunData:
                 pass
         if not (d / "traction.csv").exists():
             continue
+        mode = (stage_info.get(st, {}).get("wheel") or {}).get("mode")
+        if mode is not None and mode not in ("sweep", "steady_slip"):
+            continue  # free rolling on the road, pressing, holding: not points of the slip curve
         t = _read_table(d / "traction.csv")
         if t is None or "slip" not in t or "Fx_Fz" not in t or t["slip"].size == 0:
             continue

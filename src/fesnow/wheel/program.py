@@ -78,16 +78,14 @@ class WheelProgram:
             found = [p for p in interactions.pairs if p.name == name or p.name.startswith(name + "_")]
             for p in found:
                 self.pairs.append((p, 1.0 if tire[p.slaves].mean() > 0.5 else -1.0))
+        self.state = np.zeros(8)  # [P_prev(3), t_prev, r_free, has_prev, spare, spare]: in checkpoints
         self._reset()
 
     def _reset(self):
         self.stage = None
         self.writer = None
         self.footprint = None
-        self.prev = None
-        self.rows = []
         self.r_free = np.nan
-        self.state = np.zeros(8)  # [P_prev(3), t_prev, r_free, has_prev, spare, spare] for checkpoints
 
     # --- drives -----------------------------------------------------------------------------------
     def wheel_mass(self, solver) -> float:
@@ -199,9 +197,10 @@ class WheelProgram:
             self.writer = HistoryWriter(sdir / "loading.h5", sdir / "loading.csv", time_key="time_s", mode=mode)
         else:
             self.writer = TractionRecorder(sdir, mode=mode).writer
-        if resumed:
+        if resumed:  # self.state came back with the checkpoint (the footprint averages from here on)
             self.writer.truncate_after(runner.solver.state.t)
         else:
+            self.state[:] = 0.0
             x = self.model.X[self.tire_nodes] + runner.solver.state.u[self.tire_nodes]
             self.state[4] = self.body.x[2] - x[:, 2].min()  # unloaded radius at the stage start
         self.r_free = self.state[4]
@@ -212,8 +211,7 @@ class WheelProgram:
             self.writer.close()
 
     def state_arrays(self) -> dict[str, np.ndarray]:
-        out = {"wheel/state": self.state}
-        return out
+        return {"wheel/state": self.state}
 
     def _ground_forces(self, solver):
         """(positions, f_normal, f_tangential, area) per contact node, ground on tire."""
@@ -240,8 +238,8 @@ class WheelProgram:
         t = s.t - solver.stage_t0
         pos, fn, ft, area = self._ground_forces(solver)
         c = self.body.x.copy()
-        if self.footprint is not None and self.prev_t() is not None and t > self.prev_t():
-            self.footprint.add(t - self.prev_t(), pos, c, fn, ft)
+        if self.footprint is not None and self.state[5] and t > self.state[3]:
+            self.footprint.add(t - self.state[3], pos, c, fn, ft)
         Fn, Ft = fn.sum(axis=0), ft.sum(axis=0)
         with np.errstate(divide="ignore", invalid="ignore"):
             p = np.linalg.norm(fn, axis=1) / np.where(area > 0, area, np.inf)
@@ -251,12 +249,12 @@ class WheelProgram:
             Fz = float(Fn[2] + Ft[2])
             z_contact = float(pos[in_contact, 2].mean()) if in_contact.any() else np.nan
             defl = self.r_free - (c[2] - z_contact) if in_contact.any() else 0.0
-            row = {"time_s": t, "load_N": -float(self.body.load_value[Z_] * solver.amp_now[self.body.load_amp[Z_]]),
+            row = {"time_s": t, "load_N": ws["vertical_load_N"] * float(solver.amp_now[self.body.load_amp[Z_]]),
                    "Fz_N": Fz, "deflection_m": defl, "contact_area_m2": A, "centre_z_m": float(c[2]),
                    "loaded_radius_m": float(c[2] - z_contact) if in_contact.any() else np.nan}
             self.writer.append(row)
-            self.rows.append(row)
             self.state[3] = t
+            self.state[5] = 1.0
             return
         # momentum of the wheel (tire nodes with their lumped masses, plus the bodies' own masses)
         m = solver.mass[self.tire_nodes]
@@ -284,10 +282,6 @@ class WheelProgram:
                            axle_force=reac[:3], momentum_rate=rate if rate is not None else None,
                            extras={"centre_z_m": float(c[2]), "Fy_N": float(Fn[1] + Ft[1])})
         self.writer.append(row)
-        self.rows.append(row)
-
-    def prev_t(self):
-        return self.state[3] if (self.state[5] or self.rows) else None
 
     def stage_end(self, runner, i: int, sdir, res) -> None:
         if self.stage is None:
@@ -317,8 +311,9 @@ class WheelProgram:
                 except ValueError as e:
                     out["r_e_error"] = str(e)
             for k in ("slip", "Fx_N", "Fz_N", "DP_N", "RR_N", "My_Nm", "Fx_Fz", "DP_Fz", "RR_Fz", "sinkage_m"):
-                if k in rows and sel.any():
-                    out[f"mean_{k}"] = float(np.nanmean(rows[k][sel]))
+                v = rows[k][sel] if k in rows else np.zeros(0)
+                if np.isfinite(v).any():
+                    out[f"mean_{k}"] = float(np.nanmean(v))
             out["measure_window_s"] = [float(t0), float(T)]
         res.wheel = out
         res.health["added_axle_inertia_kgm2"] = out["added_axle_inertia_kgm2"]
