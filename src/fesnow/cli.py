@@ -3,16 +3,25 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 import time
 from pathlib import Path
 
 
 def _threads(n: int | None) -> None:
-    """Set the numba thread count before numba starts its pool."""
-    if n:
-        os.environ["NUMBA_NUM_THREADS"] = str(n)
+    """Use n numba threads, at most the pool's size (NUMBA_NUM_THREADS, default: the cores).
+
+    Through numba.set_num_threads: setting NUMBA_NUM_THREADS in this process would make numba, which
+    re-reads its environment at every compilation, refuse any later cold-cache compilation ("Cannot
+    set NUMBA_NUM_THREADS to a different value once the threads have been launched")."""
+    if not n:
+        return
+    import numba
+    pool = numba.config.NUMBA_NUM_THREADS
+    if n > pool:
+        print(f"fesnow: --threads {n}: numba's pool has {pool} thread(s) (NUMBA_NUM_THREADS); using {pool}",
+              file=sys.stderr)
+    numba.set_num_threads(max(1, min(int(n), pool)))
 
 
 def cmd_check(args) -> int:

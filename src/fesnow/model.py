@@ -90,22 +90,36 @@ class ElementBlock:
         return max(1, len(self.law.history))
 
     def prepare(self, X: np.ndarray) -> None:
-        Xe = X[self.conn]
-        bad = hexg.check_orientation(Xe)
-        if bad.size:
-            raise ValueError(f"block {self.name!r}: {bad.size} element(s) with non-positive Jacobian "
-                             f"(first: element {int(bad[0])} of the block, nodes {self.conn[bad[0]].tolist()}); "
-                             "check the node order (Abaqus C3D8: bottom face counter-clockwise, then top)")
-        dNdX, det = hexg.gauss_gradients(Xe)
-        N = np.prod(1.0 + hexg.GAUSS[:, None, :] * hexg.XI[None, :, :], axis=2) / 8.0  # (8g, 8a)
-        self.nodal_mass_w = np.einsum("ga,eg->ea", N, det)
-        self.V0 = det.sum(axis=1)
-        if self.formulation == "C3D8R":
-            self.G = np.ascontiguousarray(np.einsum("egai,eg->eai", dNdX, det) / self.V0[:, None, None])
-            self.gam = np.ascontiguousarray(hexg.hourglass_vectors(Xe, self.G))
+        full = self.formulation != "C3D8R"
+        det = np.empty((self.ne, 8))
+        if full:
+            self.dNdX = np.empty((self.ne, 8, 8, 3))
         else:
-            self.dNdX = np.ascontiguousarray(dNdX)
-            self.dvol = np.ascontiguousarray(det)
+            self.G = np.empty((self.ne, 8, 3))
+            self.gam = np.empty((self.ne, 4, 8))
+        chunk = 1 << 16  # bounded temporaries on large blocks (a snow bed of 10^6 elements)
+        for s0 in range(0, self.ne, chunk):
+            sl = slice(s0, min(s0 + chunk, self.ne))
+            Xe = X[self.conn[sl]]
+            r = hexg.reference_operators(Xe, full=full)
+            det[sl] = r["det"]
+            bad = np.nonzero((r["det"] <= 0).any(axis=1))[0]
+            if bad.size:
+                b0 = s0 + int(bad[0])
+                nbad = int(hexg.check_orientation(X[self.conn]).size)
+                raise ValueError(f"block {self.name!r}: {nbad} element(s) with non-positive Jacobian "
+                                 f"(first: element {b0} of the block, nodes {self.conn[b0].tolist()}); "
+                                 "check the node order (Abaqus C3D8: bottom face counter-clockwise, then top)")
+            if full:
+                self.dNdX[sl] = r["dNdX"]
+            else:
+                self.G[sl] = r["G"]
+                self.gam[sl] = hexg.hourglass_vectors(Xe, r["G"])
+        N = np.prod(1.0 + hexg.GAUSS[:, None, :] * hexg.XI[None, :, :], axis=2) / 8.0  # (8g, 8a)
+        self.nodal_mass_w = det @ N
+        self.V0 = det.sum(axis=1)
+        if full:
+            self.dvol = det
         K, Gmod = self.law.moduli(self.params)
         rho = self.props[0]
         c = np.sqrt((K + 4.0 * Gmod / 3.0) / rho)

@@ -36,32 +36,73 @@ def shape_derivatives(xi: np.ndarray) -> np.ndarray:
     return d / 8.0
 
 
+_DN = shape_derivatives(GAUSS)  # (8g, 8, 3)
+_DN_A = np.ascontiguousarray(_DN.transpose(1, 0, 2).reshape(8, 24))  # [a, (g, j)]
+
+
+def _jacobians(X: np.ndarray) -> np.ndarray:
+    """J (ne, 8 gauss, 3, 3), J_ij = dX_i/dxi_j, of element coordinates X (ne, 8, 3) (one GEMM)."""
+    ne = X.shape[0]
+    Xt = np.ascontiguousarray(np.swapaxes(X, 1, 2)).reshape(ne * 3, 8)
+    return np.ascontiguousarray((Xt @ _DN_A).reshape(ne, 3, 8, 3).transpose(0, 2, 1, 3))
+
+
+def _det_adj3(J: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """det and adjugate (inverse times det) of a stack of 3x3 matrices, in closed form."""
+    a, b, c = J[..., 0, 0], J[..., 0, 1], J[..., 0, 2]
+    d, e, f = J[..., 1, 0], J[..., 1, 1], J[..., 1, 2]
+    g, h, i = J[..., 2, 0], J[..., 2, 1], J[..., 2, 2]
+    adj = np.empty(J.shape)
+    adj[..., 0, 0] = e * i - f * h
+    adj[..., 1, 0] = f * g - d * i
+    adj[..., 2, 0] = d * h - e * g
+    adj[..., 0, 1] = c * h - b * i
+    adj[..., 1, 1] = a * i - c * g
+    adj[..., 2, 1] = b * g - a * h
+    adj[..., 0, 2] = b * f - c * e
+    adj[..., 1, 2] = c * d - a * f
+    adj[..., 2, 2] = a * e - b * d
+    det = a * adj[..., 0, 0] + b * adj[..., 1, 0] + c * adj[..., 2, 0]
+    return det, adj
+
+
+def reference_operators(X: np.ndarray, full: bool = False) -> dict[str, np.ndarray]:
+    """The reference operators of elements X (ne, 8, 3): ``det`` (det(J) w, (ne, 8)) and, one-point
+    (``full`` False), the FB mean gradient ``G`` (ne, 8, 3) = sum_g dN/dX det / V0, or, fully integrated,
+    ``dNdX`` (ne, 8, 8, 3). The mean gradient contracts the adjugates (det J^-1) directly, so no
+    (ne, 8, 8, 3) array is formed for it."""
+    det, adj = _det_adj3(_jacobians(X))
+    out = {"det": det}
+    if full:
+        inv = adj / np.where(det != 0, det, np.nan)[..., None, None]
+        out["dNdX"] = np.matmul(_DN[None], inv)  # dN/dxi_j dxi_j/dX_i
+    else:
+        V0 = det.sum(axis=1)
+        G = _DN_A @ adj.reshape(X.shape[0], 24, 3)  # sum over (g, j) of dN_a/dxi_j adj_ji
+        out["G"] = G / np.where(V0 != 0, V0, np.nan)[:, None, None]
+    return out
+
+
 def gauss_gradients(X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """For element coordinates X (ne, 8, 3): dN/dX (ne, 8 gauss, 8 nodes, 3) and det(J)*w (ne, 8)."""
-    dN = shape_derivatives(GAUSS)  # (8g, 8, 3)
-    J = np.einsum("gaj,eai->egij", dN, X)  # J_ij = dX_i/dxi_j
-    det = np.linalg.det(J)
-    Jinv = np.linalg.inv(J)  # dxi_j/dX_i -> Jinv[j, i]
-    dNdX = np.einsum("gaj,egji->egai", dN, Jinv)
-    return dNdX, det
+    r = reference_operators(X, full=True)
+    return r["dNdX"], r["det"]
 
 
 def mean_gradient(X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """FB mean gradient G (ne, 8, 3) and exact volume V0 (ne,) of elements with coordinates X (ne, 8, 3)."""
-    dNdX, det = gauss_gradients(X)
-    V0 = det.sum(axis=1)
-    G = np.einsum("egai,eg->eai", dNdX, det) / V0[:, None, None]
-    return G, V0
+    r = reference_operators(X)
+    return r["G"], r["det"].sum(axis=1)
 
 
 def hourglass_vectors(X: np.ndarray, G: np.ndarray) -> np.ndarray:
     """Normalised FB hourglass vectors gamma (ne, 4, 8)."""
-    hx = np.einsum("ka,eai->eki", HOURGLASS, X)  # (ne, 4, 3)
-    gam = HOURGLASS[None] - np.einsum("eki,eai->eka", hx, G)
+    hx = np.matmul(HOURGLASS[None], X)  # (ne, 4, 3)
+    gam = HOURGLASS[None] - np.matmul(hx, np.swapaxes(G, 1, 2))
     return gam / np.sqrt(8.0)
 
 
 def check_orientation(X: np.ndarray) -> np.ndarray:
     """Indices of elements whose Jacobian is not positive at some Gauss point (inverted or mis-ordered)."""
-    _, det = gauss_gradients(X)
+    det = _det_adj3(_jacobians(X))[0]
     return np.nonzero((det <= 0).any(axis=1))[0]

@@ -326,6 +326,7 @@ class StageRunner:
             while solver.state.t < t_end - 1e-15 * max(1.0, t_end):
                 if solver.state.step % good_every == 0:
                     good.copy_from(solver.state)
+                    self._good_extras = (good.step, {k: np.array(v, copy=True) for k, v in self._extras().items()})
                 try:
                     dt = solver.step(t_end)
                 except SolverError:
@@ -411,12 +412,22 @@ class StageRunner:
         self.write_status("running")
 
     def _fail(self, i, sdir, good: State, why: str) -> None:
-        """Keep the last good state as the checkpoint of a failed run."""
+        """Keep the last good state as the checkpoint of a failed run: the nodal state and the solver
+        extras (masses, contact, rigid bodies and groups, wheel) as copied together at the good step;
+        the live arrays are set back to them too."""
         if self.wheel is not None:
             self.wheel.close()
         self.solver.state.copy_from(good)
+        live = self._extras()
+        step, extras = getattr(self, "_good_extras", None) or (None, None)
+        if extras is None or step != good.step:  # no copy in this stage yet: the live arrays, as before
+            extras = live
+        else:
+            for k, v in live.items():
+                if k in extras and v.shape == extras[k].shape:  # (an eroded surface may have shrunk since)
+                    v[...] = extras[k]
         save_checkpoint(self.out / "last_good_state.h5",
-                        {**good.arrays(), **{f"extra/{k}": v for k, v in self._extras().items()}},
+                        {**good.arrays(), **{f"extra/{k}": v for k, v in extras.items()}},
                         {"state": good.meta(), "stage_index": i, "reason": why})
         self.results[i].status = "failed"
         self.write_status("failed", f"{why}; last good state (t = {good.t:.6g} s) in last_good_state.h5")

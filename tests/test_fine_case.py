@@ -1,0 +1,191 @@
+"""The thesis-size case (cases/tire_on_snow_fine.toml) and the cost projection of ``fesnow check``
+(fesnow.explicit.estimate): the fine case validates, keeps the coarse case's stages, resolves the stud
+bodies under the track; the projection is steps x elements x ns per element-cycle, whole or sampled
+per block."""
+from __future__ import annotations
+
+import re
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from conftest import block_case, box_model, write_case
+from fesnow.case.load import load_case
+from fesnow.explicit import estimate as est
+
+CASES = Path(__file__).resolve().parents[1] / "cases"
+FINE, COARSE = CASES / "tire_on_snow_fine.toml", CASES / "tire_on_snow.toml"
+
+
+def derive_fine(coarse_text: str, header: str) -> str:
+    """The fine case's text from the coarse case's: ``header`` (the fine case's opening comment), the
+    title, the tire preset, the snow-bed resolution and the rim-strip mass-scaling target."""
+    out = header + coarse_text[coarse_text.index("schema_version"):]
+    swaps = [
+        ('title = "Studded 215/70 R17 tire on snow: thesis stages, coarse demo"',
+         'title = "Studded 215/70 R17 tire on snow: thesis stages, fine (thesis-size) model"', 1),
+        ('preset = "coarse"', 'preset = "fine"', 1),
+        ("band_width_m = 0.30\nfine_m = 0.02\ncoarse_m = 0.05\nfine_depth_m = 0.06\ngrowth = 1.4\n",
+         "band_width_m = 0.18               # the tread width: every stud row (|y| <= 66 mm) and the shoulders\n"
+         "fine_m = 0.0025                    # thesis 3.3.1: 2.5 mm under the tire: 2.8 elements across a stud body\n"
+         "coarse_m = 0.010                   # thesis: at most 10 mm elsewhere\n"
+         "fine_depth_m = 0.02                # 8 layers of 2.5 mm (the pins reach 2 mm below the tread), then graded\n"
+         "growth = 1.4\n", 1),
+        ('mass_scaling = { target_dt_s = 1.0e-5, parts = ["rim_strip"] }',
+         'mass_scaling = { target_dt_s = 4.0e-6, parts = ["rim_strip"] }', 8),
+        ('[[stage]]\nname = "seat"',
+         "# mass scaling: the fine belt (3.2 mm) and snow (2.5 mm) limit the step at 4.0e-6 s, so the rim strip\n"
+         "# (1.7e-6 s) is scaled to that, not to the coarse case's 1e-5 s (which would add mass and gain nothing)\n"
+         '[[stage]]\nname = "seat"', 1),
+    ]
+    for old, new, n in swaps:
+        assert out.count(old) >= n, f"the coarse case no longer has {old!r}: update derive_fine"
+        out = out.replace(old, new, n)
+    return out
+
+
+def _strip(d: dict) -> dict:
+    """The case without what the fine case may change: title, mesh resolution, mass-scaling target (and
+    the footprint grid of the wheel records)."""
+    d = dict(d)
+    d.pop("title")
+    d["wheel"] = {k: v for k, v in d["wheel"].items() if k != "footprint"}
+    mesh = dict(d.pop("mesh"))
+    mesh.pop("preset")
+    d["mesh"] = {**mesh, "include": [{k: v for k, v in inc.items()
+                                      if k not in ("band_width_m", "fine_m", "coarse_m", "fine_depth_m", "growth")}
+                                     for inc in mesh["include"]]}
+    d["stage"] = [{**st, "mass_scaling": {k: v for k, v in st["mass_scaling"].items() if k != "target_dt_s"}}
+                  for st in d["stage"]]
+    return d
+
+
+def test_fine_case_validates_keeps_the_coarse_stages_and_resolves_the_stud_bodies():
+    case = load_case(FINE)  # schema validation (CaseError otherwise)
+    fine, coarse = tomllib.loads(FINE.read_text()), tomllib.loads(COARSE.read_text())
+    assert fine["mesh"]["preset"] == "fine"
+    assert _strip(fine) == _strip(coarse), "the fine case differs from cases/tire_on_snow.toml beyond the " \
+                                           "mesh resolution and the mass-scaling target: python tests/test_fine_case.py rewrites it"
+    assert [s["name"] for s in case.stages] == [s["name"] for s in coarse["stage"]]
+    assert {s["mass_scaling"]["target_dt_s"] for s in fine["stage"]} == {4.0e-6}
+    from fesnow.meshing.snow_bed import SnowBed, graded_axis
+    from fesnow.meshing.tire import StudSpec
+    bed = fine["mesh"]["include"][0]
+    st = StudSpec()
+    body_side = np.sqrt(np.pi) / 2 * st.body_diameter_m  # the square of the body's area: 7.09 mm
+    pin_side = np.sqrt(np.pi) / 2 * st.pin_diameter_m
+    assert body_side / bed["fine_m"] >= 2.0, "two snow elements across a stud body"
+    assert pin_side / bed["fine_m"] < 1.0  # the pins are not resolved (docs/tire_model.md, Fine preset)
+    assert bed["coarse_m"] <= 0.010  # thesis: at most 10 mm elsewhere
+    half = bed["band_width_m"] / 2
+    assert max(abs(y) for y in st.rows_y_m) + body_side / 2 < half and half >= 0.09  # studs and tread
+    assert bed["length_m"] == coarse["mesh"]["include"][0]["length_m"]  # fine along the whole track
+    keys = SnowBed.__dataclass_fields__
+    b = SnowBed(**{k: v for k, v in bed.items() if k in keys})
+    n = [graded_axis(-L / 2, L / 2, -f / 2, f / 2, b.fine_m, b.coarse_m, b.growth).size - 1 for L, f in
+         ((b.length_m, b.length_m), (b.width_m, b.band_width_m))]
+    nz = graded_axis(-b.depth_m, 0.0, -b.fine_depth_m, 0.0, b.fine_m, b.coarse_m, b.growth).size - 1
+    assert n[0] * n[1] * nz == 1_269_600  # docs/tire_model.md, Fine preset
+
+
+def _stage_lines(out: str):
+    return [(m.group(1), int(m.group(2)), float(m.group(3)), float(m.group(4))) for m in re.finditer(
+        r"stage '(\w+)': \w+, [\d.eE+-]+ s, about (\d+) steps at ([\d.eE+-]+) s, about ([\d.]+) s", out)]
+
+
+def test_projection_is_steps_times_elements_times_ns(monkeypatch, one_thread, tmp_path):
+    case = block_case()
+    dt0 = None
+    case["stage"][1]["mass_scaling"] = {"target_dt_s": 4.0e-5}  # the only block, scaled: runs at the target
+    path = write_case(tmp_path / "c.toml", case)
+    monkeypatch.setattr(est, "measure_full", lambda solver, n=20: 1234.5)
+    out = est.estimate(load_case(path))
+    ne = int(re.search(r"elements: (\d+)", out).group(1))
+    assert ne == 18 and "measured cost: 1234 ns per element-cycle" in out
+    dt0 = float(re.search(r"stable time step: ([\d.eE+-]+) s", out).group(1))
+    rows = _stage_lines(out)
+    assert [r[0] for r in rows] == ["press", "release"], out
+    assert rows[0][1] == int(np.ceil(0.002 / dt0)) and abs(rows[0][2] / dt0 - 1) < 3e-3
+    assert rows[1][2] == pytest.approx(4.0e-5, rel=1e-3) and rows[1][1] == int(np.ceil(0.001 / 4.0e-5))
+    total = 0.0
+    for _, steps, _, cost in rows:
+        exact = steps * ne * 1234.5e-9
+        assert cost == pytest.approx(round(exact, 1), abs=0.051)
+        total += exact
+    assert float(re.search(r"estimated total: ([\d.]+) s", out).group(1)) == pytest.approx(total, abs=0.051)
+    assert out.strip().endswith("case is valid")
+
+
+def test_sampled_projection_on_a_small_case(monkeypatch, one_thread, tmp_path):
+    """Sampling forced on an 18-element block (samples of 2 and 8 elements): the printed figure is the
+    per-step time over the elements, and each stage costs steps x that."""
+    monkeypatch.setattr(est, "SAMPLE_ABOVE", 0)
+    monkeypatch.setattr(est, "SAMPLE_ELEMENTS", 8)
+    monkeypatch.setattr(est, "SAMPLE_STEPS", 2)
+    path = write_case(tmp_path / "c.toml", block_case())
+    out = est.estimate(load_case(path))
+    assert re.search(r"measured cost: \d+ ns per element-cycle \(sampled: at most 8 elements", out), out
+    assert re.search(r"block 'block': \d+ ns per element-cycle \(8 of 18 elements\)", out), out
+    per_step = float(re.search(r"; ([\d.eE+-]+) s per step in all", out).group(1))
+    ns = int(re.search(r"measured cost: (\d+) ns", out).group(1))
+    assert abs(ns - per_step / 18 * 1e9) <= 0.5 + 1e-3 * ns
+    for _, steps, _, cost in _stage_lines(out):
+        assert cost == pytest.approx(steps * per_step, rel=2e-3, abs=0.051)
+    # the arithmetic with fixed figures: 1000 ns per element-cycle of the block and 10 ms per step
+    monkeypatch.setattr(est, "measure_sampled", lambda solver, sv: ({"block": 1000.0}, 0.01, {"block": 8}))
+    out = est.estimate(load_case(path))
+    per_step = 18 * 1000e-9 + 0.01
+    assert f"measured cost: {per_step / 18 * 1e9:.0f} ns per element-cycle" in out
+    rows = _stage_lines(out)
+    assert len(rows) == 2
+    for _, steps, _, cost in rows:
+        assert cost == pytest.approx(round(steps * per_step, 1), abs=1e-9)
+    total = float(re.search(r"estimated total: ([\d.]+) s", out).group(1))
+    assert total == pytest.approx(sum(r[1] for r in rows) * per_step, abs=0.051)
+
+
+def test_sample_block_keeps_the_block_operators():
+    model, _ = box_model(divisions=(4, 3, 2), distortion=0.2)
+    b = model.blocks[0]
+    sub = est.sample_block(model, b, 6)
+    s0 = (b.ne - 6) // 2
+    sb = sub.blocks[0]
+    assert sb.ne == 6 and sb.law is b.law and sb.formulation == b.formulation
+    assert np.allclose(sb.V0, b.V0[s0:s0 + 6]) and np.allclose(sb.G, b.G[s0:s0 + 6])
+    assert np.allclose(sb.gam, b.gam[s0:s0 + 6]) and np.allclose(sb.hgk, b.hgk[s0:s0 + 6])
+
+
+def test_reference_operators_match_the_lapack_inverse():
+    from fesnow.elements import hex8_geometry as hg
+    rng = np.random.default_rng(3)
+    X = 0.01 * hg.XI[None] + rng.uniform(-0.002, 0.002, (50, 8, 3))
+    dN = hg.shape_derivatives(hg.GAUSS)
+    J = np.einsum("gaj,eai->egij", dN, X)
+    det = np.linalg.det(J)
+    dNdX = np.einsum("gaj,egji->egai", dN, np.linalg.inv(J))
+    r = hg.reference_operators(X, full=True)
+    assert np.allclose(r["det"], det, rtol=1e-12, atol=0) and np.allclose(r["dNdX"], dNdX, rtol=1e-10, atol=1e-6)
+    G, V0 = hg.mean_gradient(X)
+    assert np.allclose(V0, det.sum(1), rtol=1e-12)
+    assert np.allclose(G, np.einsum("egai,eg->eai", dNdX, det) / V0[:, None, None], rtol=1e-10, atol=1e-6)
+    Xb = X.copy()
+    Xb[7] = Xb[7][[4, 5, 6, 7, 0, 1, 2, 3]]  # mirrored: negative Jacobians
+    assert hg.check_orientation(Xb).tolist() == [7]
+
+
+@pytest.mark.slow
+def test_fine_case_check_no_timing_counts_and_step():
+    """The whole fine model (about 1.4 M elements, 20 s to build, 5 GB): counts and the stage step."""
+    text = est.estimate(load_case(FINE), measure=False)
+    assert re.search(r"nodes: 1489196\s+elements: 1379080\s+blocks: 6", text), text
+    for _, steps, dt, _ in re.findall(r"stage '(\w+)': \w+, [\d.eE+-]+ s, about (\d+) steps at ([\d.eE+-]+) s()", text):
+        assert float(dt) == pytest.approx(4.0e-6, rel=0.02)
+    assert text.strip().endswith("case is valid")
+
+
+if __name__ == "__main__":  # python tests/test_fine_case.py: rewrite the fine case from the coarse one
+    text = FINE.read_text()
+    FINE.write_text(derive_fine(COARSE.read_text(), text[:text.index("schema_version")]))
+    print(f"wrote {FINE}")
