@@ -173,7 +173,7 @@ def test_energy_balance_error_with_defaults():
             live = ref > 0.01 * ref.max()
             worst[st] = float(h["energy_error"][live].max())
             assert live.sum() >= 0.8 * len(ref)
-            E0 = runner.solver.state.energy.E0
+            E0 = h["E0"]  # a stage's initial velocities add their kinetic energy to E0
             recomputed = np.abs(h["E_kin"] + h["E_int"] + h["E_visc"] + h["E_hg"] + h["E_damp"] + h["E_contact"]
                                 - h["W_ext"] - E0) / ref
             assert np.allclose(h["energy_error"], recomputed, rtol=1e-6, atol=1e-12), \

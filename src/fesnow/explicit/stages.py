@@ -456,6 +456,7 @@ class StageRunner:
         row = {"time": s.t, "stage_time": s.t - self.solver.stage_t0, "stage": float(i), "step": float(s.step),
                "dt": s.dt_prev}
         row.update({k: float(v) for k, v in s.energy.as_dict().items()})
+        row["E0"] = float(s.energy.E0)  # the balance's reference (initial velocities of stages add to it)
         for name, w in s.energy.per_part_energy.items():
             row[f"E_int_{name}"] = float(w)
         row["added_mass"] = float(sum(self.solver.added_mass().values()))
