@@ -371,7 +371,7 @@ def hertz(deltas, L, h_frac, fine, mid, r_mid, r_far, f=1.0, safety=0.8, ms_fact
     E, nu, rho, R = 1e6, 0.3, 1000.0, 0.01
     cx = _graded(h_frac * R, fine * R, r_mid, mid * R, r_far, L * R)
     cz = -cx[::-1]
-    if law == "linear_elastic":
+    if law in ("linear_elastic", "hencky_elastic"):
         params = {"density": rho, "E": E, "nu": nu}
     else:  # neo-Hookean with the same small-strain moduli
         params = {"density": rho, "C10": E / (4 * (1 + nu)), "D1": 6 * (1 - 2 * nu) / E}

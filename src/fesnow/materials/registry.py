@@ -1,13 +1,13 @@
 """Explicit registry of material laws keyed by their case-file name."""
 from __future__ import annotations
 
-from . import dp_cap, elastic, hyperelastic
+from . import dp_cap, elastic, hencky, hyperelastic
 from .base import Law, MaterialError
 
 LAWS: dict[str, Law] = {
     law.name: law
     for law in (elastic.LAW, hyperelastic.NEO_HOOKEAN, hyperelastic.MOONEY_RIVLIN, hyperelastic.YEOH,
-                dp_cap.LAW)
+                dp_cap.LAW, hencky.LAW)
 }
 
 
