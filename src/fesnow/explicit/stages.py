@@ -193,6 +193,8 @@ class StageRunner:
         atomic_write_json(self.out / "run.json", {
             "status": status, "message": message, "case": str(self.case.path) if self.case.path else None,
             "title": self.case.data["title"], "nodes": self.model.nn,
+            "tire_preset": (self.case.data["mesh"].get("preset") or "coarse")
+            if self.case.data["mesh"].get("generator") == "tire" else None,  # the report's coarse-mesh note
             "elements": sum(b.ne for b in self.model.blocks),
             "stages": [r.__dict__ for r in self.results]})
 

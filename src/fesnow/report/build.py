@@ -20,7 +20,9 @@ __all__ = ["build_report"]
 EDF_MAX = 12.0
 COARSE_NOTE = ("The coarse preset is a workflow demonstration: its snow mesh is far coarser than a stud "
                "(2.4 mm pin, 8 mm body), so studs are not resolved by the snow mesh and the studded/"
-               "non-studded difference it shows is not a prediction. The fine preset resolves them.")
+               "non-studded difference it shows is not a prediction. The fine preset resolves the stud "
+               "bodies (2.5 mm snow elements, as the thesis); the pins would need about 1 mm "
+               "(docs/tire_model.md, Fine preset).")
 SYNTHETIC_NOTE = ("SYNTHETIC DATA: at least one run directory is marked \"synthetic\": true in its run.json. "
                   "Its numbers exercise the report and are not simulation or test results.")
 
