@@ -79,18 +79,25 @@ def main(argv=None) -> int:
         case = validate_case(d, base.path)
         out = Path(a.out) / name
         runner = StageRunner(case, out, progress=False)
-        res = runner.run()
+        try:
+            res = runner.run()
+        except Exception as e:  # noqa: BLE001 - a variant that stops is a result too
+            results[name] = {"failed": str(e)}
+            print(name, "failed:", e, flush=True)
+            continue
         t = read_history(out / "stages" / "roll_retracted" / "traction.h5")
         results[name] = {"elements": sum(b.ne for b in runner.model.blocks),
                          "steps": sum(r.steps for r in res), "wall_s": round(sum(r.wall_s for r in res), 1),
                          **band_means(t)}
         print(name, json.dumps(results[name]), flush=True)
     (Path(a.out) / "summary.json").write_text(json.dumps(results, indent=1))
-    keys = [k for k in next(iter(results.values())) if "[" in k or k.startswith("sinkage")]
+    ok = [r for r in results.values() if "failed" not in r]
+    keys = [k for k in (ok[0] if ok else {}) if "[" in k or k.startswith("sinkage")]
     print("| variant | " + " | ".join(keys) + " |")
     print("|---" * (len(keys) + 1) + "|")
     for n, r in results.items():
-        print(f"| {n} | " + " | ".join(f"{r[k]:.3f}" for k in keys) + " |")
+        cells = [f"{r[k]:.3f}" for k in keys] if "failed" not in r else [r["failed"][:60]] + [""] * (len(keys) - 1)
+        print(f"| {n} | " + " | ".join(cells) + " |")
     return 0
 
 
