@@ -1,8 +1,8 @@
 """Sensitivity of the thesis sweep to the numerics (docs/tire_on_snow.md, "Convergence study").
 
 Runs the studs-retracted sweep of a tire case (seat, inflate, compaction, roll_retracted) for a baseline
-and variants — time-step safety factor 0.6, mass-scaling target 6 µs, snow elements 15 mm, bed width 0.6 m, soft
-contact penalty 0.3 — with the same
+and variants — time-step safety factor 0.6, mass-scaling target 6 µs, snow elements 15 mm or 25 mm, 90 tire segments
+around, bed width 0.6 m, soft contact penalty 0.3 — with the same
 r_e, and prints the band means of Fx/Fz, DP/Fz and RR/Fz and the sinkage, each variant against the baseline.
 
     python postproc/convergence_study.py cases/tire_on_snow.toml --out runs/convergence --r-e 0.3695 \
@@ -33,6 +33,12 @@ def _variants():
     def mesh(d):
         d["mesh"]["include"][0]["fine_m"] = 0.015
 
+    def mesh25(d):
+        d["mesh"]["include"][0]["fine_m"] = 0.025
+
+    def tire90(d):
+        d["mesh"]["circumferential_segments"] = 90
+
     def bed(d):
         d["mesh"]["include"][0]["width_m"] = 0.6
 
@@ -40,8 +46,8 @@ def _variants():
         for c in d["contact"]:
             if c["name"] in ("tread_snow", "studs_snow"):
                 c["soft_scale"] = 0.3
-    return {"baseline": None, "dt": dt, "mass_scaling": mass, "snow_mesh": mesh, "bed_width": bed,
-            "penalty": penalty}
+    return {"baseline": None, "dt": dt, "mass_scaling": mass, "snow_mesh": mesh, "snow_mesh_25": mesh25,
+            "tire_mesh_90": tire90, "bed_width": bed, "penalty": penalty}
 
 
 def band_means(t: dict) -> dict:
