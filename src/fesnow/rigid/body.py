@@ -384,12 +384,13 @@ class RigidBody:
         self.k_contact[0] = 0.0
 
     def free_residual(self) -> float:
-        """|resultant| on the free dofs (force, and moment divided by the body's radius of gyration
-        sqrt(J/M) so that it is a force too): zero in static equilibrium."""
+        """|resultant| on the free dofs without the dashpots (force, and moment divided by the body's radius
+        of gyration sqrt(J/M) so that it is a force too): zero in static equilibrium. (A dashpot balances
+        the load of a body that creeps at its terminal speed; that is not equilibrium.)"""
         free = self.drive_kind == FREE
         if not free.any():
             return 0.0
-        r = self.state[S_RES:S_RES + 6].copy()
+        r = self.state[S_RES:S_RES + 6] + self.damping * self.state[S_V:S_V + 6]  # static: without the dashpot
         if free[3:].any():
             M, S, J = self.mass_properties_cached()
             rg = np.sqrt(max(float(np.trace(J)) / 3.0, 1e-300) / max(M, 1e-300))
