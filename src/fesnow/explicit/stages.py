@@ -97,7 +97,7 @@ def stage_drive(solver: Solver, case: Case, stage: dict) -> None:
         rigid_drives = stage_drives(stage, amp_index)[0]
         wheel = getattr(solver, "wheel", None)
         if wheel is not None and stage.get("wheel"):  # the axle drive of [stage.wheel]
-            wheel.drives(stage, rigid_drives, amp_index, solver, getattr(solver, "wheel_r_e", 1.0))
+            wheel.drives(stage, rigid_drives, amp_index, solver)
     solver.set_drive(bcs=bcs, loads=loads, pressures=pressures, amplitudes=amps,
                      gravity=stage.get("gravity_mps2"),
                      alpha=relax.get("alpha_per_s", 0.0) if qs and relax["damping"] == "mass" else 0.0,
@@ -286,7 +286,6 @@ class StageRunner:
         t0_stage = ck_meta["stage_t0"] if ck_meta else solver.state.t
         if self.wheel is not None:
             self.wheel.stage_start(self, i, sdir, resumed=ck_meta is not None)
-            solver.wheel_r_e = self.wheel.r_e(self, i)[0]
         stage_drive(solver, case, stage)
         solver.stage_t0 = t0_stage
         if self.erosion:
@@ -295,7 +294,7 @@ class StageRunner:
             ke0 = solver.nodal_kinetic_energy()
             apply_initial_velocity(solver, stage)
             if self.wheel is not None:
-                self.wheel.initial_velocity(stage, solver, solver.wheel_r_e)
+                self.wheel.initial_velocity(stage, solver)
             solver.state.energy.E0 += solver.nodal_kinetic_energy() - ke0  # the stage's initial velocities
             res.t_start = t0_stage
         qs = stage["kind"] == "quasi_static"

@@ -110,8 +110,9 @@ class WheelProgram:
         x = self.model.X[self.tire_nodes]
         return float(np.sqrt(x[:, 0] ** 2 + x[:, 2] ** 2).max()), "unloaded radius"
 
-    def drives(self, stage: dict, entries: dict, amp_index, solver, r_e: float) -> None:
-        """Append the axle's (dof, kind, value, amplitude) entries of this stage to ``entries``."""
+    def drives(self, stage: dict, entries: dict, amp_index, solver) -> None:
+        """Append the axle's (dof, kind, value, amplitude) entries of this stage to ``entries`` (after
+        :meth:`stage_start`, which fixes the stage's r_e)."""
         ws = stage["wheel"]
         mode = ws["mode"]
         d = entries.setdefault(self.body.name, [])
@@ -150,10 +151,10 @@ class WheelProgram:
             fixed(Y_, RX, RZ)
             V = ws["speed_mps"]
             d.append((X_, "velocity", V, ramp))
-            d.append((RY, "velocity", steady_omega(V, ws["slip"], r_e), ramp))
+            d.append((RY, "velocity", steady_omega(V, ws["slip"], self.r_e_value), ramp))
             free_height()
 
-    def initial_velocity(self, stage: dict, solver, r_e: float) -> None:
+    def initial_velocity(self, stage: dict, solver) -> None:
         """A sweep starts moving: the tire's velocity field V0 e_x + omega0 e_y x r (no impulse); free
         rolling starts rolling at V0 = speed_mps, omega0 = V0/r_e (then settles to its own r_e)."""
         ws = stage.get("wheel")
@@ -163,7 +164,7 @@ class WheelProgram:
             V0, w0 = ws["speed_mps"][0], ws["omega_radps"][0]
         else:
             V0 = ws["speed_mps"]
-            w0 = V0 / r_e
+            w0 = V0 / self.r_e_value
         c = self.body.x
         s = solver.state
         r = self.model.X[self.tire_nodes] + s.u[self.tire_nodes] - c
@@ -183,12 +184,11 @@ class WheelProgram:
     def stage_start(self, runner, i: int, sdir, resumed: bool) -> None:
         self._reset()
         stage = runner.case.stages[i]
+        self.r_e_value, self.r_e_source = self.r_e(runner, i)
         ws = stage.get("wheel")
         if not ws:
             return
         self.stage = stage
-        self.index = i
-        self.r_e_value, self.r_e_source = self.r_e(runner, i)
         fp = self.spec["footprint"]
         if ws["mode"] != "hold":
             self.footprint = FootprintAccumulator(tuple(fp["x_range_m"]), tuple(fp["y_range_m"]), *fp["cells"])
