@@ -331,9 +331,7 @@ class StageRunner:
                 try:
                     dt = solver.step(t_end)
                 except SolverError:
-                    hist.close()
-                    fields.close()
-                    self._fail(i, sdir, good, "error")
+                    self._fail(i, sdir, good, "error", hist, fields)
                     raise
                 res.steps += 1
                 res.dt_min = min(res.dt_min, dt)
@@ -346,17 +344,13 @@ class StageRunner:
                     next_h += h_dt
                     err = st.energy.balance_error()
                     if not np.isfinite(err):  # NaN energies: a NaN force on a prescribed dof, a NaN term
-                        hist.close()
-                        fields.close()
-                        self._fail(i, sdir, good, "NaN energy")
+                        self._fail(i, sdir, good, "NaN energy", hist, fields)
                         raise SolverError(f"the energy balance is {err} (NaN or Inf energies) at t = {st.t:.6g} s "
                                           f"in stage {stage['name']!r}: {st.energy.as_dict()}")
                     if err > self.energy_limit and max(st.energy.E_kin, st.energy.E_int) > 0 \
                             and st.step > 100:
                         t_bad = st.t
-                        hist.close()
-                        fields.close()
-                        self._fail(i, sdir, good, "runaway energy")
+                        self._fail(i, sdir, good, "runaway energy", hist, fields)
                         raise SolverError(f"energy-balance error {err:.3g} exceeds solver.energy_error_limit "
                                           f"= {self.energy_limit} at t = {t_bad:.6g} s in stage "
                                           f"{stage['name']!r}: the run is unstable (runaway energy)")
@@ -412,10 +406,13 @@ class StageRunner:
         self.checkpoint(i + 1, 0.0, 0.0, solver.state.t, started=False)
         self.write_status("running")
 
-    def _fail(self, i, sdir, good: State, why: str) -> None:
+    def _fail(self, i, sdir, good: State, why: str, *writers) -> None:
         """Keep the last good state as the checkpoint of a failed run: the nodal state and the solver
         extras (masses, contact, rigid bodies and groups, wheel) as copied together at the good step;
-        the live arrays are set back to them too."""
+        the live arrays are set back to them too. The stage's writers are flushed (what the history,
+        fields and wheel records hold so far stays)."""
+        for w in writers:
+            w.close()
         if self.wheel is not None:
             self.wheel.close()
         self.solver.state.copy_from(good)
