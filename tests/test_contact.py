@@ -437,20 +437,18 @@ def test_hertz_coarse():
 @pytest.mark.slow
 def test_hertz_full():
     """The issue's Hertz test: quarter block 10R x 10R x 10R (a 20R x 20R x 10R half-space), h = a/12.5
-    under the contact at delta/R = 0.01 (finer for larger delta; 79 507 elements, about 20 min on 2
-    threads): for delta/R = 0.01..0.05 the force within 5 % of Hertz at the indentation the block
-    sees, delta - g0 (g0 the penalty's own penetration at the centre, itself checked below 2 % of
-    delta), and within 6 % at the sphere's displacement delta; the contact radius within 10 %, with
-    E_kin/E_int below 1 %. Measured: force -0.9, -2.1, -3.1, -3.8, -4.6 % at delta - g0 (-2.9 ... -5.5 %
-    at delta); the growing deficit is the material, not the contact: fesnow's linear_elastic is
-    St Venant-Kirchhoff, which softens in compression (strains of 10-15 % under the sphere; a
-    neo-Hookean block with the same moduli gives +2.9 % where St Venant-Kirchhoff gives -3.9 %, coarse
-    model at delta/R = 0.03), and Hertz's paraboloid overestimates the exact rigid-sphere (Sneddon)
-    force by 0.5 % at delta/R = 0.05."""
-    rows = hertz((0.01, 0.02, 0.03, 0.04, 0.05), L=10.0, h_frac=0.008, fine=0.1, mid=0.3, r_mid=1.1, r_far=1.3)
+    under the contact at delta/R = 0.01 (finer for larger delta; 79 507 elements, about 50 min on one
+    thread): for delta/R = 0.01..0.05 the force at the sphere's displacement delta within 5 % of Hertz,
+    the contact radius within 10 %, the penetration below 2 % of delta, E_kin/E_int below 1 %.
+    The block is neo-Hookean with the small-strain moduli E = 1 MPa, nu = 0.3 (C10 = mu/2, D1 = 2/K):
+    Hertz is small-strain theory, and every finite-strain law departs from it at first order in a/R
+    (strains of 10-15 % under the sphere): St Venant-Kirchhoff (linear_elastic) softens, -5.5 % at
+    delta/R = 0.05; Hencky stiffens, +6.6 %; neo-Hookean lies closest (docs/contact.md section 7).
+    Measured: force +0.8, +2.0, +2.8, +3.4, +3.9 %; contact radius +4.2, +2.8, +0.9, +2.7, +1.1 %; penetration 1.53, 1.09, 0.89, 0.77, 0.69 % of delta; E_kin/E_int < 2e-12."""
+    rows = hertz((0.01, 0.02, 0.03, 0.04, 0.05), L=10.0, h_frac=0.008, fine=0.1, mid=0.3, r_mid=1.1, r_far=1.3,
+                 law="neo_hookean")
     for r in rows:
-        assert abs(r["F_err_eff"]) < 0.05
-        assert abs(r["F_err"]) < 0.06
+        assert abs(r["F_err"]) < 0.05
         assert abs(r["a_err"]) < 0.10
         assert r["pen_over_delta"] < 0.02
         assert r["ke_over_ie"] < 0.01
