@@ -185,31 +185,8 @@ def mortar_weights(slave_faces, master_faces, X, tol, nsub: int = 4, min_coverag
     # D_s (coverage reference) over all points, M_sb over the projected ones
     snodes, inv = np.unique(slave_faces.reshape(-1), return_inverse=True)
     inv = inv.reshape(nf, 4)
-    D = np.zeros(snodes.size)  # coverage reference: the faces that face the master (a part's side faces do not)
-    facing = ok.any(axis=1)
-    np.add.at(D, inv[facing].reshape(-1), De[facing].reshape(-1))
-    fi, qi = np.nonzero(ok)
-    mnodes = master_faces[face[fi, qi]]  # (k, 4)
-    vals = Phi[fi, qi][:, :, None] * Nm[fi, qi][:, None, :] * dA[fi, qi][:, None, None]  # (k, 4 slave, 4 master)
-    rows = np.broadcast_to(inv[fi][:, :, None], vals.shape).reshape(-1)
-    cols = np.broadcast_to(mnodes[:, None, :], vals.shape).reshape(-1)
-    vals = vals.reshape(-1)
-    key = rows.astype(np.int64) * (X.shape[0] + 1) + cols
-    uk, kinv = np.unique(key, return_inverse=True)
-    sums = np.zeros(uk.size)
-    np.add.at(sums, kinv, vals)
-    r = uk // (X.shape[0] + 1)
-    cl = uk % (X.shape[0] + 1)
-    tot = np.zeros(snodes.size)
-    np.add.at(tot, r, sums)
-    keep = (tot > 0.0) & (tot >= min_coverage * D)
-    sel = keep[r] & (np.abs(sums) > 1e-14 * np.abs(D[r]))
-    r, cl, sums = r[sel], cl[sel], sums[sel] / tot[r[sel]]
-    # renumber kept slaves
-    kept = np.nonzero(keep)[0]
-    new = -np.ones(snodes.size, np.int64)
-    new[kept] = np.arange(kept.size)
-    return _csr(snodes[kept], new[r], cl, sums)
+    facing = ok.any(axis=1)  # coverage reference: the faces that face the master (a part's side faces do not)
+    return _assemble(snodes, inv, De, facing, ok, Phi, Nm, dA, face, master_faces, X.shape[0], min_coverage)
 
 
 def _csr(slaves, rows, cols, vals):
