@@ -11,6 +11,9 @@ DOF_INDEX = {d: i for i, d in enumerate(RIGID_DOFS)}
 FORMULATIONS = ("C3D8R", "C3D8")  #: one-point + hourglass control; fully integrated, mean-dilatation F-bar
 HOURGLASS_KINDS = ("stiffness", "viscous", "combined", "none")
 SHELL_FORMULATIONS = ("S4R",)  #: reduced-integration 4-node shell (docs/shells.md)
+MPM_FORMULATIONS = ("MPM",)  #: material points over a background grid, seeded from hexahedra (docs/mpm.md)
+MPM_FACES = ("x-", "x+", "y-", "y+", "z-", "z+")  #: the faces of an MPM part's grid box
+MPM_WALLS = ("free", "slip", "stick")  #: kinds of grid wall on them
 SHELL_HOURGLASS_KINDS = ("stiffness", "none")
 SHELL_LAWS = ("linear_elastic", "neo_hookean", "mooney_rivlin", "yeoh")  #: laws a shell section can use
 

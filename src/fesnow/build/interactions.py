@@ -77,6 +77,10 @@ class _Ctx:
     def part_surface(self, part: str) -> Surface:
         if part not in self._surf:
             bl = self.part_blocks[part]
+            if getattr(self.model.blocks[bl[0]], "formulation", "") == "MPM":  # particles: slave nodes only
+                self._surf[part] = Surface.from_particles(part, self.model.blocks[bl[0]], self.K(bl[0]),
+                                                          self.part_index[part])
+                return self._surf[part]
             self._surf[part] = Surface.from_blocks(part, self.model, bl, [self.K(i) for i in bl],
                                                    [self.part_index[part]] * len(bl))
         return self._surf[part]
@@ -268,6 +272,10 @@ def _contact_pairs(ctx, c, slave, master, friction, name, where, two_pass):
         return out
     ss = ctx.surface(slave, f"{where}.slave")
     ms = ctx.surface(master, f"{where}.master", allow_body=False)
+    for key, srf in (("master", ms), ("two_pass", ss if two_pass else None)):
+        if srf is not None and not srf.nf and srf.nodes is not None and srf.nodes.size:
+            raise CaseError(f"{where}.{key}: {srf.name!r} has no faces (material points are slave nodes only); "
+                            "make the particle part the slave of a one-pass pair")
     for sfx, side in ss.sides():
         out.append(NodeFacePair(name + sfx, side, ms, opts))
     if two_pass:

@@ -13,6 +13,7 @@ from fesnow.model import ElementBlock, Hourglass, Model
 
 from .interactions import keep_facet_nodes, model_facets
 from .mesh import build_mesh, resolve_sets
+from .particles import build_particle_part
 from .shells import build_shell_part, check_rotation_bcs, shell_surfaces
 
 
@@ -42,6 +43,13 @@ def build_model(case) -> Model:
                             f"{case.data['part'][taken[clash[0]]]['name']!r}")
         taken[ids] = i
         law, params = case.materials[p["material"]]
+        if p["formulation"] == "MPM":  # material points seeded from the part's hexahedra (build/particles.py)
+            blk, xp = build_particle_part(i, p, law, params, mesh.X, mesh.conn[ids], len(mesh.X))
+            mesh.X = np.vstack([mesh.X, xp])
+            blocks.append(blk)
+            continue
+        if p.get("mpm") is not None:
+            raise CaseError(f"part[{i}].mpm: only for formulation 'MPM' (got {p['formulation']!r})")
         hg = Hourglass(**p["hourglass"])
         if p.get("erosion") is not None and not law.history:
             raise CaseError(f"part[{i}].erosion: erosion needs a law that stores F (a law with history); "
@@ -57,6 +65,9 @@ def build_model(case) -> Model:
     for b in blocks:
         b.conn = new[b.conn]
     sets = {k: new[v[used[v]]] for k, v in sets.items()}
+    for b in blocks:  # '<part>_particles': the nodes of an MPM part
+        if b.formulation == "MPM":
+            sets.setdefault(f"{b.part}_particles", b.conn[:, 0].copy())
     surfaces = {k: new[f[used[f].all(axis=1)]] for k, f in surfaces.items()}
     surfaces.update(shell_surfaces(blocks))  # '<part>.SPOS' / '<part>.SNEG' of shell parts
     X, facets = model_facets(case, mesh, used, new)  # kept nodes, then generated rigid facet grids

@@ -4,7 +4,8 @@ from __future__ import annotations
 import math
 
 from fesnow.errors import CaseError
-from fesnow.names import AMPLITUDE_KINDS, DOFS, FORMULATIONS, HOURGLASS_KINDS, ROT_DOFS, SHELL_FORMULATIONS
+from fesnow.names import (AMPLITUDE_KINDS, DOFS, FORMULATIONS, HOURGLASS_KINDS, MPM_FACES, MPM_FORMULATIONS, MPM_WALLS,
+                          ROT_DOFS, SHELL_FORMULATIONS)
 from fesnow.schema import ListOf, MapOf, OneOf, Scalar, Table, Vector, non_negative, positive, unit_interval
 from fesnow.wheel.case_schema import STAGE_WHEEL, WHEEL  # the wheel protocol (docs/tire_on_snow.md)
 
@@ -185,14 +186,26 @@ INITIAL_STRESS = Table({
                  doc="lateral/vertical stress ratio (default nu/(1 - nu))"),
 })
 
+MPM = Table({
+    "cell_m": Scalar(F, default=None, check=positive, doc="grid spacing (fitted to the part's box per axis)"),
+    "particles_per_cell": Scalar(I, default=2, check=positive, doc="particles per grid cell along each axis"),
+    "walls": Table({f: Scalar(S, default="free" if f == "z+" else "stick" if f == "z-" else "slip", choices=MPM_WALLS)
+                    for f in MPM_FACES}, default={},
+                   doc="grid wall on each face of the part's box: free, slip (no normal velocity) or stick"),
+    "margin_m": Scalar(F, default=None, check=positive,
+                       doc="grid beyond a free face (default: half the box along that axis, at least 4 cells)"),
+    "pic_blend": Scalar(F, default=1.0, check=unit_interval, doc="beta of the particle velocity update: 1 APIC, 0 FLIP"),
+}, default=None)
+
 PART = Table({
     "name": Scalar(S),
     "elements": Scalar(S, default="all", doc="'all' or an element set of the mesh"),
     "material": Scalar(S),
-    "formulation": Scalar(S, default="C3D8R", choices=FORMULATIONS + SHELL_FORMULATIONS),
+    "formulation": Scalar(S, default="C3D8R", choices=FORMULATIONS + SHELL_FORMULATIONS + MPM_FORMULATIONS),
     "hourglass": Table(HOURGLASS.fields, default={}),
     "erosion": Table(EROSION.fields, default=None),
     "section": SECTION,  # shell parts: thickness, points, offset, frame, rebar layers (docs/shells.md)
+    "mpm": MPM,  # formulation "MPM": the background grid and the particles (docs/mpm.md)
 })
 
 SET = Table({

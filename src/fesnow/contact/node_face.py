@@ -132,6 +132,8 @@ def node_face_contact(slaves, s_avec, nptr, nidx, fnorm, fkel, s_h, s_off, faces
                     vm2 += w * v[m, 2]
             mstar = 1.0 / winv if winv > 0.0 else 1e301
             area = -(bn0 * a0 + bn1 * a1 + bn2 * a2)
+            if al == 0.0:  # a slave without faces (a material point): a cube of side s_h facing the master
+                area = s_h[s] * s_h[s]
             area_out[s] = area
             _contact_node(acc, s, b, n, -bg, bn0, bn1, bn2, f_kel[best], area, mstar, vm0, vm1, vm2, v, par, law_id,
                           fp, ft, slip, kfz, nptr, nidx, fnorm, fkel, s_h, fs, fn_out, status_out, dtp)

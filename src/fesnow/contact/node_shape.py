@@ -103,6 +103,8 @@ def node_shape_contact(slaves, s_avec, nptr, nidx, fnorm, fkel, s_h, s_off, kind
             winv = _node_winv(n, mass, bc_map)
             mstar = 1.0 / winv if winv > 0.0 else 1e301
             area = -an
+            if a0 == 0.0 and a1 == 0.0 and a2 == 0.0:  # a slave without faces (a material point), a cube of side s_h
+                area = s_h[s] * s_h[s]
             area_out[s] = area
             fx, fy, fz = _contact_node(acc, s, b, n, -g, nx, ny, nz, 0.0, area, mstar, vm0, vm1, vm2, v, par, law_id,
                                        fp, ft, slip, kfz, nptr, nidx, fnorm, fkel, s_h, fs, fn_out, status_out, dtp)

@@ -122,10 +122,16 @@ class _PairBase:
         rows, cols = rows[ok], cols[ok]
         o = np.lexsort((cols, rows))
         rows, cols = rows[o], cols[o]
-        dup = np.concatenate([[False], (rows[1:] == rows[:-1]) & (cols[1:] == cols[:-1])])
+        dup = np.zeros(rows.size, bool)
+        dup[1:] = (rows[1:] == rows[:-1]) & (cols[1:] == cols[:-1])
         rows, cols = rows[~dup], cols[~dup]
         self.s_nptr = np.concatenate([[0], np.cumsum(np.bincount(rows, minlength=sel.size))]).astype(np.int64)
         self.s_nidx = np.ascontiguousarray(cols.astype(np.int64))
+        if not slave.nf:  # material points: one face-less "face" per node for its K / depth
+            self.s_nptr = np.arange(sel.size + 1, dtype=np.int64)
+            self.s_nidx = np.arange(sel.size, dtype=np.int64)
+            self.s_fnorm = np.zeros((sel.size, 3))
+            self.s_fkel = np.ascontiguousarray(slave.node_kel[sel])
         self.area = np.zeros(sel.size)  # contact area of the step (area vector projected on the normal)
         self.s_kel = np.ascontiguousarray(slave.node_kel[sel])
         self.s_h = np.ascontiguousarray(slave.node_depth[sel])

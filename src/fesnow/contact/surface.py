@@ -223,6 +223,24 @@ class Surface:
                               for i, bi in enumerate(block_ids))
         return srf
 
+    @staticmethod
+    def from_particles(name: str, block, bulk_modulus: float, part_index: int) -> "Surface":
+        """The material points of an MPM block as slave nodes without faces, each a cube of its volume:
+        tributary area V^(2/3), depth V^(1/3), K / depth, contact offset half the side (docs/mpm.md). The contact kernels give a
+        slave without faces the area depth^2, facing every master."""
+        V = np.asarray(block.V0, float)
+        n = V.size
+        srf = Surface(name, np.zeros((0, 4), np.int64), np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0),
+                      np.zeros(0, np.int64), np.zeros(0, np.int64), side=np.zeros(0, np.int64))
+        srf.nodes = np.asarray(block.conn[:, 0], np.int64)
+        srf.node_area = V ** (2.0 / 3.0)
+        srf.node_depth = V ** (1.0 / 3.0)
+        srf.node_kel = bulk_modulus / srf.node_depth
+        srf.node_offset = 0.5 * srf.node_depth  # contact on the cube's face, not at its centre
+        srf.node_part = np.full(n, part_index, np.int64)
+        srf.node_body = np.full(n, -1, np.int64)
+        return srf
+
     # --- erosion --------------------------------------------------------------------------------
     source = None  #: (model, block ids, bulk moduli, part indices, restrict_faces) of a solid surface
     built_sig = None  #: live elements per source block when the faces were extracted

@@ -42,7 +42,7 @@ FAST = {"contract", "arcp"}
 # columns of the per-chunk output row
 OUT_DT, OUT_WORK, OUT_EHG, OUT_DHG, OUT_DBV, OUT_ERR_ELEM, OUT_ERR_CODE = range(7)
 OUT_WIDTH = 8
-ERR_NONE, ERR_INVERTED, ERR_NAN, ERR_MATERIAL = 0, 1, 2, 3
+ERR_NONE, ERR_INVERTED, ERR_NAN, ERR_MATERIAL, ERR_OUTSIDE = 0, 1, 2, 3, 4  # ERR_OUTSIDE: a material point left its grid
 
 
 @njit(cache=True, inline="always")

@@ -323,7 +323,8 @@ class Solver:
                 el = int(out[c, hk.OUT_ERR_ELEM])
                 what = {hk.ERR_INVERTED: "inverted element (J <= 0)",
                         hk.ERR_NAN: "NaN or Inf (stress, displacement or velocity)",
-                        hk.ERR_MATERIAL: "material update failed"}[int(codes[c])]
+                        hk.ERR_MATERIAL: "material update failed",
+                        hk.ERR_OUTSIDE: "material point outside its grid"}[int(codes[c])]
                 raise SolverError(f"{what} in element {el} of part {b.part!r} (block {b.name!r}, "
                                   f"nodes {b.conn[el].tolist()}) at t = {s.t:.6g} s, step {s.step}")
             nk.gather_add(b.nodes, b.ptr, b.idx_e, b.idx_a, bs["fe"], s.fint)
@@ -445,6 +446,9 @@ class Solver:
         np.multiply(self.gravity, ga, out=self.g_now)
         for term in self.force_terms:
             term.add_forces(self, dt)
+        for b, bs in zip(self.model.blocks, s.blocks):
+            if hasattr(b, "distribute_external"):  # material points: external forces through the grid
+                b.distribute_external(self, bs, dt)
         # constraint velocities at t^(n+1/2)
         if self.bc_scale.size:
             nk.fill_bc_velocity(self.bc_scale, self.bc_amp, self.bc_is_disp, self.amp_rate, self.amp_mid,

@@ -16,6 +16,7 @@ XDMF_TENSOR6_TO_VOIGT = np.argsort(VOIGT_TO_XDMF_TENSOR6)
 
 #: cell type -> (nodes per cell, XDMF mixed code, XDMF single-type topology name)
 CELL_TYPES: dict[str, tuple[int, int, str]] = {
+    "vertex": (1, 1, "Polyvertex"),
     "line": (2, 2, "Polyline"),
     "triangle": (3, 4, "Triangle"),
     "quad": (4, 5, "Quadrilateral"),
@@ -68,8 +69,8 @@ def _mixed_topology(blocks) -> np.ndarray:
     for ct, conn, _ in blocks:
         npc, code, _ = CELL_TYPES[ct]
         ne = conn.shape[0]
-        if ct == "line":
-            head = np.column_stack([np.full(ne, code), np.full(ne, 2)])
+        if ct in ("line", "vertex"):  # XDMF: poly cells give their node count
+            head = np.column_stack([np.full(ne, code), np.full(ne, npc)])
         else:
             head = np.full((ne, 1), code)
         parts.append(np.hstack([head, conn]).ravel())

@@ -35,6 +35,11 @@ from numba import njit
 
 from fesnow.names import RIGID_DOFS
 
+
+def _cross(a, b) -> np.ndarray:
+    """a x b of two 3-vectors: np.cross's arithmetic without its per-call overhead (about 20 us)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
 FREE, FIXED, VELOCITY, DISPLACEMENT = 0, 1, 2, 3
 DRIVE_KINDS = {"free": FREE, "fixed": FIXED, "velocity": VELOCITY, "displacement": DISPLACEMENT}
 
@@ -294,7 +299,7 @@ class RigidBody:
             load = self.load_value * solver.amp_now[self.load_amp]
             st[S_REAC:S_REAC + 3] = -(r[0:3] + self.f_contact + load[:3] + self.M0 * solver.g_now)
             c = self.Q @ self.c0
-            st[S_REAC + 3:S_REAC + 6] = -(r[3:6] + self.m_contact + load[3:] + np.cross(c, self.M0 * solver.g_now))
+            st[S_REAC + 3:S_REAC + 6] = -(r[3:6] + self.m_contact + load[3:] + _cross(c, self.M0 * solver.g_now))
             st[S_RES:S_RES + 6] = -st[S_REAC:S_REAC + 6]
             st[S_V:S_V + 6] = 0.0
             st[S_P:S_P + 12] = 0.0
@@ -316,13 +321,13 @@ class RigidBody:
         load = self.load_value * solver.amp_now[self.load_amp] \
             - self.damping * solver.amp_now[self.damping_amp] * np.concatenate([V, W])
         F = r[0:3] + self.f_contact + load[:3] + self.M0 * solver.g_now
-        Mo = r[3:6] + self.m_contact + load[3:] + np.cross(c, self.M0 * solver.g_now)
+        Mo = r[3:6] + self.m_contact + load[3:] + _cross(c, self.M0 * solver.g_now)
         A = np.zeros((6, 6))
         A[:3, :3] = M * np.eye(3)
         A[:3, 3:] = -skew(S)
         A[3:, :3] = skew(S)
         A[3:, 3:] = J
-        rhs = np.concatenate([F - np.cross(W, np.cross(W, S)), Mo - np.cross(W, J @ W)])
+        rhs = np.concatenate([F - _cross(W, _cross(W, S)), Mo - _cross(W, J @ W)])
         vel = np.concatenate([V, W])
         kind = self.drive_kind
         pres = kind != FREE
@@ -344,7 +349,7 @@ class RigidBody:
             acc[free] = np.linalg.solve(Af, bf)
             # second order in the velocity terms: evaluate them once more at t^n, w^n = w + dt_avg/2 alpha
             Wn_ = W + 0.5 * dta * acc[3:]
-            rhs = np.concatenate([F - np.cross(Wn_, np.cross(Wn_, S)), Mo - np.cross(Wn_, J @ Wn_)])
+            rhs = np.concatenate([F - _cross(Wn_, _cross(Wn_, S)), Mo - _cross(Wn_, J @ Wn_)])
             bf = rhs[free] - A[np.ix_(free, pres)] @ acc[pres]
             acc[free] = np.linalg.solve(Af, bf)
             if getattr(s, "kd_restart", False) and solver.kinetic_damping:
@@ -355,11 +360,11 @@ class RigidBody:
         vnew = vel + dta * acc
         vnew[pres] = target[pres]
         # momentum (P = M V + w x S, H_O = S x V + J w) and their rates, for the history
-        P_old = M * V + np.cross(W, S)
-        H_old = np.cross(S, V) + J @ W
+        P_old = M * V + _cross(W, S)
+        H_old = _cross(S, V) + J @ W
         Vn, Wn = vnew[:3], vnew[3:]
-        P_new = M * Vn + np.cross(Wn, S)
-        H_new = np.cross(S, Vn) + J @ Wn
+        P_new = M * Vn + _cross(Wn, S)
+        H_new = _cross(S, Vn) + J @ Wn
         if dta > 0:
             st[S_DP:S_DP + 3] = (P_new - P_old) / dta
             st[S_DH:S_DH + 3] = (H_new - H_old) / dta
@@ -369,7 +374,7 @@ class RigidBody:
         vm = 0.5 * (vel + vnew)
         st[S_WLOAD] += dta * float(np.concatenate([load[:3] + self.M0 * solver.g_now, load[3:]]) @ vm)
         st[S_WREAC] += dta * float(reac @ vm)
-        st[S_KE] = 0.5 * self.M0 * float((Vn + np.cross(Wn, c)) @ (Vn + np.cross(Wn, c))) \
+        st[S_KE] = 0.5 * self.M0 * float((Vn + _cross(Wn, c)) @ (Vn + _cross(Wn, c))) \
             + 0.5 * float(Wn @ (Q @ self.J0 @ Q.T) @ Wn)
         st[S_REAC:S_REAC + 6] = reac
         st[S_RES:S_RES + 3] = F

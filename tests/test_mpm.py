@@ -1,0 +1,199 @@
+"""Material-point snow (docs/mpm.md): seeding, confined compression against the single-point cap
+response (with the negative control of particle-level contact), conservation, thread-count and
+resume independence, the particle output, and bad input."""
+from __future__ import annotations
+
+import copy
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from fesnow.build import load_case
+from fesnow.errors import CaseError
+from fesnow.materials.cap_paths import drive_cap_path
+from fesnow.materials.registry import get_law
+from fesnow.meshing.box import box_mesh
+from fesnow.mpm.block import ParticleBlock
+from fesnow.mpm.seed import make_grid, seed_hexahedra
+from fesnow.run.stages import RunInterrupted, StageRunner
+from fesnow.io.checkpoint import load_checkpoint
+
+from conftest import distort, write_case
+
+pytestmark = pytest.mark.usefixtures("one_thread")
+
+H = 0.008  # column height (m)
+A = 0.002 * 0.002  # column cross-section (m^2)
+
+
+def column_case(duration=0.02, strain=0.5) -> dict:
+    """A 2 x 2 x 8 mm column of the thesis snow as material points (1 mm grid, 2 x 2 x 2 particles per
+    cell) in a box with slip walls, compressed by a rigid plate at 0.2 m/s (quasi-static: the column's
+    wave transit time is 1/700 of the loading time)."""
+    return {
+        "schema_version": 1, "title": "MPM confined compression",
+        "mesh": {"generator": "box", "size_m": [0.002, 0.002, H], "divisions": [2, 2, 8]},
+        "materials": {"snow": {"law": "drucker_prager_cap", "preset": "thesis_fresh_snow"}},
+        "part": [{"name": "snow", "material": "snow", "formulation": "MPM",
+                  "mpm": {"cell_m": 0.001, "walls": {"z-": "slip"}}}],
+        "rigid_body": [{"name": "plate", "reference_m": [0.001, 0.001, H], "mass_kg": 0.01,
+                        "inertia_kgm2": [1e-6, 1e-6, 1e-6],
+                        "shape": [{"type": "plane", "point_m": [0.001, 0.001, H], "normal": [0.0, 0.0, -1.0]}]}],
+        "contact": [{"name": "plate_snow", "slave": "snow", "master": "plate"}],
+        "amplitudes": {"ramp": {"type": "ramp", "t1_s": duration}},
+        "stage": [{"name": "press", "duration_s": duration,
+                   "rigid": [{"body": "plate", "dof": ["x", "y", "z", "rx", "ry", "rz"], "type": "fixed"},
+                             {"body": "plate", "dof": "z", "type": "displacement", "value": -strain * H * duration / 0.02,
+                              "amplitude": "ramp"}],
+                   "output": {"history_points": 40, "field_frames": 2}}],
+    }
+
+
+def _cap_confined(log_strain: np.ndarray) -> np.ndarray:
+    law = get_law("drucker_prager_cap")
+    r = np.asarray(drive_cap_path(law.resolve({"preset": "thesis_fresh_snow"}), "confined", 0.7, 700).rows)
+    return np.interp(log_strain, r[:, 0], r[:, 4])
+
+
+def _plate_curve(run) -> tuple[np.ndarray, np.ndarray]:
+    d = pd.read_csv(run / "stages" / "press" / "history.csv")
+    eps = -np.log(1.0 + d["RB_plate_U_z"].to_numpy() / H)  # axial log strain of the column
+    return eps, d["C_plate_snow_Fn_z"].to_numpy() / A
+
+
+def test_seeding_fills_each_hexahedron_with_its_volume():
+    """Particles of a distorted box mesh: their volumes sum to the mesh volume to 1e-12 (each carries
+    its sub-cell's exact volume), each is inside the box, and the spacing is about h / ppc (4 x 4 x 4
+    points in a 2 mm element, 5 along an edge stretched past 2.25 mm)."""
+    size, div = (0.01, 0.006, 0.004), (5, 3, 2)
+    X, conn, _, _ = box_mesh(size, div)
+    X = distort(X, size, div, 0.2, seed=3)
+    xp, V0 = seed_hexahedra(X, conn, np.array([0.001] * 3), 2)
+    assert abs(V0.sum() - np.prod(size)) < 1e-12 * np.prod(size)
+    assert (V0 > 0).all() and ((xp > -1e-12) & (xp < np.array(size) + 1e-12)).all()
+    assert 30 * 64 <= len(xp) <= 30 * 100
+    spacing = (V0.mean()) ** (1.0 / 3.0)
+    assert 0.00045 < spacing < 0.00051
+
+
+def test_grid_walls_lie_on_the_box_and_free_faces_get_a_margin():
+    g = make_grid(np.zeros(3), np.array([0.01, 0.004, 0.003]), 0.001, {"x-": "slip", "z-": "stick"}, 0.002)
+    assert abs(g.origin[0] + g.walls[0, 0] * g.h[0]) < 1e-15  # the x- wall on x = 0
+    assert abs(g.origin[2] + g.walls[2, 0] * g.h[2]) < 1e-15  # the z- wall on z = 0
+    assert g.origin[1] <= -0.002 - 2 * g.h[1] + 1e-15  # free y-: the margin and two ghost nodes
+    assert g.walls[2, 2] == 2 and g.walls[0, 2] == 1 and g.walls[0, 3] == 0
+    top = g.origin[2] + (g.dims[2] - 3) * g.h[2]  # last node a stencil may reach from inside
+    assert top >= 0.003 + 0.002 - 1e-12
+
+
+def test_confined_compression_follows_the_single_point_cap(tmp_path):
+    """The plate's force over the column's area against the plate's log strain follows the
+    single-point confined response of the same law (``fesnow material``, path confined) within 2 % from
+    5 % to 50 % axial log strain (the hardening curve from about 25 kPa to 75 kPa; the particle
+    stresses are not used). The energy balance closes to 1e-6 and the transfers dissipate under 2 % of
+    the plate's work."""
+    path = write_case(tmp_path / "col.toml", column_case())
+    run = tmp_path / "run"
+    StageRunner(load_case(path), run, progress=False).run()
+    eps, sig = _plate_curve(run)
+    ref = _cap_confined(eps)
+    sel = (eps > 0.05) & (eps < 0.5)
+    err = np.abs(sig[sel] / ref[sel] - 1.0)
+    print(f"MPM column vs single point: largest deviation {err.max():.2%} over {sel.sum()} rows "
+          f"(log strain 0.05..0.5)")
+    assert sel.sum() >= 20 and err.max() < 0.02
+    info = json.loads((run / "run.json").read_text())
+    st = info["stages"][0] if "stages" in info else None
+    d = pd.read_csv(run / "stages" / "press" / "history.csv")
+    assert d["energy_error"].abs().max() < 1e-6
+    assert d["E_visc"].iloc[-1] < 0.02 * d["W_ext"].iloc[-1]
+    del st
+
+
+def test_particle_level_contact_fails_the_same_check(tmp_path, monkeypatch):
+    """Negative control: with the plate's force on the touched particles alone (no transfer through the
+    grid, ``ParticleBlock.distribute_external`` removed) the particles pile up on the plate and the
+    column's response misses the single-point one by far more than 2 %."""
+    monkeypatch.delattr(ParticleBlock, "distribute_external")
+    path = write_case(tmp_path / "col.toml", column_case(duration=0.01, strain=0.25))
+    run = tmp_path / "run"
+    StageRunner(load_case(path), run, progress=False).run()
+    eps, sig = _plate_curve(run)
+    ref = _cap_confined(eps)
+    sel = (eps > 0.05) & (eps < 0.25)
+    err = np.abs(sig[sel] / ref[sel] - 1.0)
+    print(f"particle-level contact: largest deviation {err.max():.1%}")
+    assert err.max() > 0.1
+
+
+def test_mass_is_exact_and_the_particle_output_is_polyvertex(tmp_path):
+    path = write_case(tmp_path / "col.toml", column_case(duration=0.001, strain=0.025))
+    case = load_case(path)
+    run = tmp_path / "run"
+    r = StageRunner(case, run, progress=False)
+    blk = r.model.blocks[0]
+    assert blk.formulation == "MPM" and blk.ne == 4 * 4 * 16
+    rho = 200.0
+    assert abs(r.solver.mass.sum() - rho * A * H) < 1e-12 * rho * A * H  # the plate's facets carry no mass
+    r.run()
+    xdmf = (run / "stages" / "press" / "fields.xdmf").read_text()
+    assert 'TopologyType="Polyvertex"' in xdmf and 'NodesPerElement="1"' in xdmf
+    from fesnow.io.fields import read_frame
+    frames = sorted((run / "stages" / "press" / "fields_fields").glob("frame_*.h5"))
+    _, _, cells = read_frame(frames[-1])[:3]
+    for k in ("density", "pressure", "eps_vol_pl", "stress"):
+        assert k in cells
+    assert cells["density"].max() > rho  # the top particles compacted
+
+
+def _end(run):
+    return load_checkpoint(run / "stages" / "press" / "end_state.h5", flat=True)[0]
+
+
+def test_resume_and_thread_count_give_the_same_particles_bitwise(tmp_path):
+    """Interrupted every 150 steps and resumed, and run with 2 threads in a subprocess: the particles'
+    end state (u, v, F, C, history) equals the uninterrupted one-thread run bit for bit."""
+    path = write_case(tmp_path / "col.toml", column_case(duration=0.002, strain=0.05))
+    case = load_case(path)
+    ref = tmp_path / "ref"
+    StageRunner(case, ref, progress=False).run()
+    run = tmp_path / "run"
+    with pytest.raises(RunInterrupted):
+        StageRunner(case, run, progress=False).run(stop_after_steps=150)
+    for _ in range(20):
+        try:
+            StageRunner(case, run, progress=False).run(resume=True, stop_after_steps=150)
+            break
+        except RunInterrupted:
+            pass
+    two = tmp_path / "two"
+    p = subprocess.run([sys.executable, "-m", "fesnow", "run", str(path), "--out", str(two), "--quiet", "--no-plots"],
+                       env={**__import__("os").environ, "NUMBA_NUM_THREADS": "2"}, capture_output=True, text=True,
+                       timeout=600)
+    assert p.returncode == 0, p.stderr[-2000:]
+    a = _end(ref)
+    for other in (run, two):
+        b = _end(other)
+        assert sorted(a) == sorted(b)
+        for k in a:
+            assert np.array_equal(np.asarray(a[k]), np.asarray(b[k])), f"{other.name}: {k} differs"
+
+
+@pytest.mark.parametrize("edit, key", [
+    (lambda c: c["part"][0]["mpm"].pop("cell_m"), "part[0].mpm.cell_m"),
+    (lambda c: c["part"][0].update(erosion={"max_density_kgpm3": 917.0}), "part[0].erosion"),
+    (lambda c: c["part"][0]["mpm"]["walls"].update({"z-": "glue"}), "part[0].mpm.walls.z-"),
+    (lambda c: c["contact"][0].update(slave="plate", master="snow"), "contact[0]"),
+    (lambda c: c["part"][0].update(formulation="C3D8R"), "part[0].mpm"),
+])
+def test_bad_mpm_input_names_the_key(tmp_path, edit, key):
+    c = copy.deepcopy(column_case())
+    edit(c)
+    with pytest.raises(CaseError) as e:
+        case = load_case(write_case(tmp_path / "bad.toml", c))
+        StageRunner(case, tmp_path / "r", progress=False)
+    assert key in str(e.value), str(e.value)
