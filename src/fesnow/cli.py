@@ -379,8 +379,8 @@ def build_parser() -> argparse.ArgumentParser:
     b = sub.add_parser("bench", help="benchmarks: print ns per element-cycle as a JSON last line",
                        description="Time the explicit step on a block of elements (median of repeats after "
                                    "warm-up) and print a JSON object as the last line.")
-    b.add_argument("what", choices=("hex8", "snow", "contact", "shell"))
-    b.add_argument("--elements", type=int, default=100_000)
+    b.add_argument("what", choices=("hex8", "snow", "contact", "shell", "mpm"))
+    b.add_argument("--elements", type=int, default=100_000, help="elements (mpm: particles)")
     b.add_argument("--threads", dest="bench_threads", type=int, default=1)
     b.add_argument("--steps", type=int, default=20)
     b.add_argument("--repeats", type=int, default=5)

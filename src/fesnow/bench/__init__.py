@@ -92,6 +92,11 @@ def run_bench(what: str, args) -> dict:
     if what == "contact":  # rubber block sliding on a rigid road (fesnow.bench.contact)
         from fesnow.bench.contact import run_contact_bench
         return run_contact_bench(args)
+    if what == "mpm":  # material points of the cap snow (fesnow.bench.mpm)
+        from fesnow.bench.mpm import run_mpm_bench
+        out = run_mpm_bench(args)
+        out["threads"] = numba.get_num_threads()
+        return out
     if what == "hex8":
         solver = hex_block_solver(args.elements, law_name="neo_hookean", formulation=args.formulation)
         law = "neo_hookean"
