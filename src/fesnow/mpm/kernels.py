@@ -162,6 +162,23 @@ def _wall(wall, i, j, k, a, g):
         a[g, 2] = 0.0
 
 
+@njit(cache=True, inline="always")
+def _stencil(q, p, x0, x1, x2, origin, h, ny, nz, base, w):
+    """Stencil node q (0..26) of particle p at (x0, x1, x2): its grid index g, weight w_ip and
+    D^-1 (x_i - x_p)."""
+    a0 = q // 9
+    a1 = (q // 3) % 3
+    a2 = q % 3
+    b0 = base[p, 0] + a0
+    b1 = base[p, 1] + a1
+    b2 = base[p, 2] + a2
+    r0 = (origin[0] + b0 * h[0] - x0) * (4.0 / (h[0] * h[0]))
+    r1 = (origin[1] + b1 * h[1] - x1) * (4.0 / (h[1] * h[1]))
+    r2 = (origin[2] + b2 * h[2] - x2) * (4.0 / (h[2] * h[2]))
+    wp = w[p, 0, a0] * w[p, 1, a1] * w[p, 2, a2]
+    return (b0 * ny + b1) * nz + b2, wp, r0, r1, r2
+
+
 @njit(parallel=True, cache=True, error_model="numpy")
 def particle_stress(X, u, v, nodes, alive, V0, law_id, props, origin, h, dims, base, w, gv, dt, F_old, F_new,
                     h_old, h_new, sig, vol, dte, eint, work, out):
@@ -193,23 +210,13 @@ def particle_stress(X, u, v, nodes, alive, V0, law_id, props, origin, h, dims, b
             for a in range(3):
                 for b in range(3):
                     L[a, b] = 0.0
-            b0 = base[p, 0]
-            b1 = base[p, 1]
-            b2 = base[p, 2]
-            for a0 in range(3):
-                r0 = (origin[0] + (b0 + a0) * h[0] - x0) * (4.0 / (h[0] * h[0]))
-                for a1 in range(3):
-                    r1 = (origin[1] + (b1 + a1) * h[1] - x1) * (4.0 / (h[1] * h[1]))
-                    w01 = w[p, 0, a0] * w[p, 1, a1]
-                    for a2 in range(3):
-                        r2 = (origin[2] + (b2 + a2) * h[2] - x2) * (4.0 / (h[2] * h[2]))
-                        wp = w01 * w[p, 2, a2]
-                        g = ((b0 + a0) * ny + (b1 + a1)) * nz + (b2 + a2)
-                        for d in range(3):
-                            vd = wp * gv[g, d]
-                            L[d, 0] += vd * r0
-                            L[d, 1] += vd * r1
-                            L[d, 2] += vd * r2
+            for q in range(27):
+                g, wp, r0, r1, r2 = _stencil(q, p, x0, x1, x2, origin, h, ny, nz, base, w)
+                for d in range(3):
+                    vd = wp * gv[g, d]
+                    L[d, 0] += vd * r0
+                    L[d, 1] += vd * r1
+                    L[d, 2] += vd * r2
             l00 = L[0, 0]
             l01 = L[0, 1]
             l02 = L[0, 2]
@@ -336,29 +343,19 @@ def g2p(X, u, v, nodes, alive, mp, origin, h, dims, base, w, gv, ga, dt, beta, C
                 x2 = X[k0, 2] + u[k0, 2]
                 vg0 = vg1 = vg2 = 0.0
                 ag0 = ag1 = ag2 = 0.0
-                b0 = base[p, 0]
-                b1 = base[p, 1]
-                b2 = base[p, 2]
-                for a0 in range(3):
-                    r0 = (origin[0] + (b0 + a0) * h[0] - x0) * (4.0 / (h[0] * h[0]))
-                    for a1 in range(3):
-                        r1 = (origin[1] + (b1 + a1) * h[1] - x1) * (4.0 / (h[1] * h[1]))
-                        w01 = w[p, 0, a0] * w[p, 1, a1]
-                        for a2 in range(3):
-                            r2 = (origin[2] + (b2 + a2) * h[2] - x2) * (4.0 / (h[2] * h[2]))
-                            wp = w01 * w[p, 2, a2]
-                            g = ((b0 + a0) * ny + (b1 + a1)) * nz + (b2 + a2)
-                            vg0 += wp * gv[g, 0]
-                            vg1 += wp * gv[g, 1]
-                            vg2 += wp * gv[g, 2]
-                            ag0 += wp * ga[g, 0]
-                            ag1 += wp * ga[g, 1]
-                            ag2 += wp * ga[g, 2]
-                            for d in range(3):
-                                q = wp * (gv[g, d] + dt * ga[g, d])
-                                Cn[d, 0] += q * r0
-                                Cn[d, 1] += q * r1
-                                Cn[d, 2] += q * r2
+                for q in range(27):
+                    g, wp, r0, r1, r2 = _stencil(q, p, x0, x1, x2, origin, h, ny, nz, base, w)
+                    vg0 += wp * gv[g, 0]
+                    vg1 += wp * gv[g, 1]
+                    vg2 += wp * gv[g, 2]
+                    ag0 += wp * ga[g, 0]
+                    ag1 += wp * ga[g, 1]
+                    ag2 += wp * ga[g, 2]
+                    for d in range(3):
+                        q2 = wp * (gv[g, d] + dt * ga[g, d])
+                        Cn[d, 0] += q2 * r0
+                        Cn[d, 1] += q2 * r1
+                        Cn[d, 2] += q2 * r2
                 m = mp[p]
                 fe[p, 0, 0] = -m * (ag0 + rdt * (vg0 - v[k0, 0]))
                 fe[p, 0, 1] = -m * (ag1 + rdt * (vg1 - v[k0, 1]))
@@ -444,26 +441,16 @@ def g2p_external(X, u, v, nodes, alive, mp, fext, origin, h, dims, base, w, ga, 
             x2 = X[k0, 2] + u[k0, 2]
             Cn = C_new[p]
             ag0 = ag1 = ag2 = 0.0
-            b0 = base[p, 0]
-            b1 = base[p, 1]
-            b2 = base[p, 2]
-            for a0 in range(3):
-                r0 = (origin[0] + (b0 + a0) * h[0] - x0) * (4.0 / (h[0] * h[0]))
-                for a1 in range(3):
-                    r1 = (origin[1] + (b1 + a1) * h[1] - x1) * (4.0 / (h[1] * h[1]))
-                    w01 = w[p, 0, a0] * w[p, 1, a1]
-                    for a2 in range(3):
-                        r2 = (origin[2] + (b2 + a2) * h[2] - x2) * (4.0 / (h[2] * h[2]))
-                        wp = w01 * w[p, 2, a2]
-                        g = ((b0 + a0) * ny + (b1 + a1)) * nz + (b2 + a2)
-                        ag0 += wp * ga[g, 0]
-                        ag1 += wp * ga[g, 1]
-                        ag2 += wp * ga[g, 2]
-                        for d in range(3):
-                            q = wp * dt * ga[g, d]
-                            Cn[d, 0] += q * r0
-                            Cn[d, 1] += q * r1
-                            Cn[d, 2] += q * r2
+            for q in range(27):
+                g, wp, r0, r1, r2 = _stencil(q, p, x0, x1, x2, origin, h, ny, nz, base, w)
+                ag0 += wp * ga[g, 0]
+                ag1 += wp * ga[g, 1]
+                ag2 += wp * ga[g, 2]
+                for d in range(3):
+                    q2 = wp * dt * ga[g, d]
+                    Cn[d, 0] += q2 * r0
+                    Cn[d, 1] += q2 * r1
+                    Cn[d, 2] += q2 * r2
             m = mp[p]
             d0 = fext[k0, 0] - m * ag0
             d1 = fext[k0, 1] - m * ag1
