@@ -98,7 +98,8 @@ def cmd_run(args) -> int:
             raise BadInput(f"--out {out}: exists and is not a directory")
     # the case is validated completely (schema, model, step budget) before anything is written to DIR
     case = load_case(case_path)
-    runner = StageRunner(case, out, progress=False if args.quiet else ("json" if args.progress == "json" else True))
+    runner = StageRunner(case, out, progress=False if args.quiet else ("json" if args.progress == "json" else True),
+                         profile=args.profile)
     check_step_budget(case, runner.model)
     out.mkdir(parents=True, exist_ok=True)
     args._log_dir = out
@@ -159,7 +160,7 @@ def _run_several(args) -> int:
     import os
     jobs = args.jobs or min(len(args.case), os.cpu_count() or 1)
     return run_side_by_side(args.case, outs, jobs=jobs, stage_counts=stages, quiet=args.quiet,
-                            no_plots=args.no_plots, no_report=args.no_report)
+                            no_plots=args.no_plots, no_report=args.no_report, profile=args.profile)
 
 
 MAX_MATERIAL_STEPS = 10_000_000
@@ -353,6 +354,12 @@ def build_parser() -> argparse.ArgumentParser:
                    help="json: one progress line of JSON on stdout every 2 s instead of the bar (for a parent "
                         "process)")
     r.add_argument("--no-plots", action="store_true", help="do not draw the history plots")
+    r.add_argument("--profile", action="store_true",
+                   help="time each component of every stage (each element block's compute, the gather into "
+                        "f_int, each contact pair, tie and mounting, rigid bodies and groups, external forces, "
+                        "central difference, energies, erosion, history and wheel sampling, field output, "
+                        "checkpoints): a table of ms per step and %% of the stage's wall time after each stage "
+                        "and DIR/profile.json; results are identical to a run without it")
     r.add_argument("--no-report", action="store_true",
                    help="a case with a [wheel] protocol writes DIR/report (fesnow report DIR); skip it")
     r.set_defaults(func=cmd_run)

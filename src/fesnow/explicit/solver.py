@@ -326,7 +326,7 @@ class Solver:
                         hk.ERR_MATERIAL: "material update failed"}[int(codes[c])]
                 raise SolverError(f"{what} in element {el} of part {b.part!r} (block {b.name!r}, "
                                   f"nodes {b.conn[el].tolist()}) at t = {s.t:.6g} s, step {s.step}")
-            nk.gather_add(b.nodes, b.ptr, b.idx_e, b.idx_a, bs["fe"], s.fint)
+            self.gather_forces(b, bs)
             if lim:
                 dtc = min(dtc, out[:, hk.OUT_DT].min())
             e.per_part_energy[b.name] += out[:, hk.OUT_WORK].sum()
@@ -335,6 +335,10 @@ class Solver:
             e.D_bv += out[:, hk.OUT_DBV].sum()
         e.E_hg_stiff = ehg
         return dtc
+
+    def gather_forces(self, b, bs: dict) -> None:
+        """f_int[node] += sum of the block's element forces at that node (``node_kernels.gather_add``)."""
+        nk.gather_add(b.nodes, b.ptr, b.idx_e, b.idx_a, bs["fe"], self.state.fint)
 
     def _apply_mass_scaling(self) -> None:
         ms = self.mass_scaling
@@ -421,18 +425,9 @@ class Solver:
         e.W_int += float((s.fint * dv).sum())
         s.v[...] = v_new
 
-    def step(self, t_end: float = np.inf) -> float:
+    def external_forces(self) -> None:
+        """f_ext at t^n: point loads, follower pressures (on the current faces), gravity's g(t^n)."""
         s = self.state
-        dtc = self.internal_forces()
-        self._apply_mass_scaling()
-        if self.mass_scaling is not None:
-            dtc = self._dt_blocks()
-        dtc = min(dtc, self.constraints_dt())
-        dt = self.dt_fixed if self.dt_fixed is not None else min(self.safety * dtc, self.dt_max)
-        if s.t + dt > t_end - 1e-3 * dt:  # the stage's last step: to t_end, and no sliver step after it
-            dt = max(t_end - s.t, 0.0)  # (at most 0.1 % over the step, inside the safety factor)
-        self.evaluate_amplitudes(dt)
-        # external forces at t^n
         nk.fill_zero(s.fext)
         if self.load_nodes.size:
             nk.add_point_loads(self.load_nodes, self.load_dofs, self.load_scale, self.load_amp,
@@ -443,23 +438,18 @@ class Solver:
             nk.scatter_faces(self.pressure_faces, self.pressure_ff, s.fext)
         ga = 1.0 if self.gravity_amp < 0 else self.amp_now[self.gravity_amp]
         np.multiply(self.gravity, ga, out=self.g_now)
-        for term in self.force_terms:
-            term.add_forces(self, dt)
-        # constraint velocities at t^(n+1/2)
-        if self.bc_scale.size:
-            nk.fill_bc_velocity(self.bc_scale, self.bc_amp, self.bc_is_disp, self.amp_rate, self.amp_mid,
-                                self.bc_vel)
-        for con in self.constraints:
-            con.apply(self, dt)
-        if s.kd_restart:
-            if self.kinetic_damping:
-                self._kinetic_restart(dt)
-            s.kd_restart = False
+
+    def central_difference(self, dt: float) -> None:
+        """v^(n+1/2) = v^(n-1/2) + dt_avg M^-1 (f_ext - f_int) (+ damping), u^(n+1) = u^n + dt v^(n+1/2);
+        the prescribed dofs take their velocities, their reactions go to R (``node_kernels``)."""
+        s = self.state
         nk.central_difference(self.mass, s.u, s.v, s.fint, s.fext, self.bc_map, self.bc_vel, self.g_now,
                               self.alpha, s.dt_prev, dt, s.R, self.node_out)
-        for b, bs in zip(self.model.blocks, s.blocks):
-            if hasattr(b, "update_extra_dofs"):  # e.g. shell rotations
-                b.update_extra_dofs(self, bs, dt)
+
+    def book_energies(self) -> None:
+        """E_kin at t^(n+1/2), the external and internal work of the update, damping, the force terms'
+        energy (contact work is not external work); kinetic damping's peak test."""
+        s = self.state
         e = s.energy
         no = self.node_out
         ke = no[:, nk.OUT_KE].sum()
@@ -487,6 +477,61 @@ class Solver:
                     e.D_damp += b.zero_extra_velocity(self, bs)
             ke = 0.0
         s.ke_prev = ke
+
+    def profile_targets(self):
+        """(object, method, label) of the step's components, for ``explicit.profile.StepProfile``."""
+        from fesnow.explicit.profile import component_label
+        yield self, "step", "step, rest (dt, amplitudes, prescribed velocities)"
+        yield self, "internal_forces", "element forces: error codes, sums"
+        yield self, "check_corners", "element health (corner check)"
+        yield self, "_apply_mass_scaling", "mass scaling"
+        yield self, "constraints_dt", "constraints' stable step"
+        for b in self.model.blocks:
+            yield b, "compute", f"element {b.name}"
+            if hasattr(b, "update_extra_dofs"):
+                yield b, "update_extra_dofs", f"element {b.name} (rotations update)"
+        yield self, "gather_forces", "gather into f_int"
+        yield self, "external_forces", "external forces, pressures, gravity"
+        for term in self.force_terms:
+            both = any(term is c for c in self.constraints)  # a tie: forces and a constraint
+            yield term, "add_forces", component_label(term, "forces" if both else "")
+        for con in self.constraints:
+            both = any(con is t for t in self.force_terms)
+            yield con, "apply", component_label(con, "constraint" if both else "")
+        yield self, "central_difference", "central difference"
+        yield self, "book_energies", "energies"
+        for mon in self.monitors:
+            yield mon, "after_step", component_label(mon, "monitor")
+
+    def step(self, t_end: float = np.inf) -> float:
+        s = self.state
+        dtc = self.internal_forces()
+        self._apply_mass_scaling()
+        if self.mass_scaling is not None:
+            dtc = self._dt_blocks()
+        dtc = min(dtc, self.constraints_dt())
+        dt = self.dt_fixed if self.dt_fixed is not None else min(self.safety * dtc, self.dt_max)
+        if s.t + dt > t_end - 1e-3 * dt:  # the stage's last step: to t_end, and no sliver step after it
+            dt = max(t_end - s.t, 0.0)  # (at most 0.1 % over the step, inside the safety factor)
+        self.evaluate_amplitudes(dt)
+        self.external_forces()
+        for term in self.force_terms:
+            term.add_forces(self, dt)
+        # constraint velocities at t^(n+1/2)
+        if self.bc_scale.size:
+            nk.fill_bc_velocity(self.bc_scale, self.bc_amp, self.bc_is_disp, self.amp_rate, self.amp_mid,
+                                self.bc_vel)
+        for con in self.constraints:
+            con.apply(self, dt)
+        if s.kd_restart:
+            if self.kinetic_damping:
+                self._kinetic_restart(dt)
+            s.kd_restart = False
+        self.central_difference(dt)
+        for b, bs in zip(self.model.blocks, s.blocks):
+            if hasattr(b, "update_extra_dofs"):  # e.g. shell rotations
+                b.update_extra_dofs(self, bs, dt)
+        self.book_energies()
         # commit
         s.t += dt
         s.dt_prev = dt

@@ -22,9 +22,10 @@ from fesnow.errors import EXIT_INTERRUPTED
 NOT_STARTED = -1
 
 
-def child_command(case: str, out: str, *, no_plots: bool, no_report: bool) -> list[str]:
+def child_command(case: str, out: str, *, no_plots: bool, no_report: bool, profile: bool = False) -> list[str]:
     cmd = [sys.executable, "-m", "fesnow", "run", case, "--out", out, "--progress", "json"]
-    return cmd + (["--no-plots"] if no_plots else []) + (["--no-report"] if no_report else [])
+    return cmd + (["--no-plots"] if no_plots else []) + (["--no-report"] if no_report else []) \
+        + (["--profile"] if profile else [])
 
 
 def _reader(proc: subprocess.Popen, log, bar, label: str) -> None:
@@ -46,9 +47,11 @@ def _reader(proc: subprocess.Popen, log, bar, label: str) -> None:
 
 
 def run_side_by_side(cases: list[str], outs: list[str], *, jobs: int, stage_counts: list[int],
-                     quiet: bool = False, no_plots: bool = False, no_report: bool = False) -> int:
+                     quiet: bool = False, no_plots: bool = False, no_report: bool = False,
+                     profile: bool = False) -> int:
     """Run ``cases`` into ``outs``, ``jobs`` at a time, each with cores // jobs numba threads; the
-    largest exit status of the children (0 when all completed)."""
+    largest exit status of the children (0 when all completed). ``profile``: each child runs with
+    ``--profile`` (its tables in DIR/console.log, DIR/profile.json)."""
     threads = max(1, (os.cpu_count() or 1) // jobs)
     env = dict(os.environ, NUMBA_NUM_THREADS=str(threads))
     todo = list(range(len(cases)))
@@ -59,7 +62,9 @@ def run_side_by_side(cases: list[str], outs: list[str], *, jobs: int, stage_coun
         while todo or running:
             while todo and len(running) < jobs:
                 i = todo.pop(0)
-                running[i] = _start(cases[i], outs[i], env, stage_counts[i], i, quiet, no_plots, no_report)
+                running[i] = _start(outs[i], env, stage_counts[i], i, quiet,
+                                    child_command(cases[i], outs[i], no_plots=no_plots, no_report=no_report,
+                                                  profile=profile))
             for i in list(running):
                 if running[i][0].poll() is None:
                     continue
@@ -84,11 +89,11 @@ def run_side_by_side(cases: list[str], outs: list[str], *, jobs: int, stage_coun
     return EXIT_INTERRUPTED if interrupted else max(status.values(), default=0)
 
 
-def _start(case, out, env, n_stages, position, quiet, no_plots, no_report):
+def _start(out, env, n_stages, position, quiet, cmd):
     from tqdm import tqdm
     Path(out).mkdir(parents=True, exist_ok=True)
     log = open(Path(out) / "console.log", "w")
-    proc = subprocess.Popen(child_command(case, out, no_plots=no_plots, no_report=no_report), env=env,
+    proc = subprocess.Popen(cmd, env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, bufsize=1)
     bar = None if quiet else tqdm(total=n_stages, position=position, leave=True, desc=Path(out).name,
                                   bar_format="{desc}: {percentage:3.0f}%|{bar}| [{elapsed}<{remaining}{postfix}]")

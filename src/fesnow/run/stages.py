@@ -17,7 +17,7 @@ import json
 import os
 import signal
 import time as _time
-from contextlib import contextmanager
+from contextlib import contextmanager, nullcontext
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -28,6 +28,7 @@ from fesnow.build.model import build_model
 from fesnow.elements.quality import min_scaled_corner_jacobian
 from fesnow.case.load import Case
 from fesnow.explicit.erosion import Erosion, ErosionRule
+from fesnow.explicit.profile import StepProfile
 from fesnow.explicit.solver import SolverError, Solver, StageNotConverged, State
 from fesnow.io.atomic import atomic_write_json, sweep_stale
 from fesnow.io.checkpoint import load_checkpoint, save_checkpoint
@@ -71,8 +72,12 @@ def _studs(mesh: dict) -> str | None:
 class StageRunner:
     """Runs the stages of a case into a run directory."""
 
-    def __init__(self, case: Case, out_dir: str | Path, *, progress: bool | str = True, threads: int | None = None):
+    def __init__(self, case: Case, out_dir: str | Path, *, progress: bool | str = True, threads: int | None = None,
+                 profile: bool = False):
+        """``profile``: time every component of each stage (explicit/profile.py): a table per stage on
+        stdout and ``profile.json`` in the run directory; the results are the same as without."""
         self.case = case
+        self.profile = StepProfile() if profile else None
         self.out = Path(out_dir)
         self.progress = progress
         self.model: Model = build_model(case)
@@ -216,52 +221,93 @@ class StageRunner:
         return d
 
     def _run_stage(self, i: int, ck_meta: dict | None, stop_after_steps: int | None) -> None:
+        prof = self.profile
+        if prof is None:
+            return self._stage(i, ck_meta, stop_after_steps)
+        name, step0 = self.case.stages[i]["name"], self.solver.state.step
+        prof.start_stage(name)
+        try:
+            self._stage(i, ck_meta, stop_after_steps)
+        finally:
+            prof.uninstall()
+            prof.end_stage(self.solver.state.step - step0)
+            atomic_write_json(self.out / "profile.json", prof.as_json())
+            print(prof.table(name), flush=True)
+
+    def _section(self, label: str):
+        """A timed section of the stage when profiling, else nothing."""
+        return self.profile.section(label) if self.profile is not None else nullcontext()
+
+    def profile_targets(self, hist):
+        """(object, method, label) of the stage loop's components, then the solver's
+        (``Solver.profile_targets``)."""
+        yield from self.solver.profile_targets()
+        yield self, "history_row", "history sampling"
+        yield hist, "append", "history sampling"
+        if self.wheel is not None:
+            yield self.wheel, "sample", "wheel sampling"
+            yield self.wheel, "after_step", "wheel ground impulses"
+        yield self, "write_fields", "field output"
+        for method in ("checkpoint", "_flush_writers", "write_status"):  # with the heartbeat
+            yield self, method, "checkpoints"
+        yield self, "relaxation_criterion", "relaxation criterion"
+        yield self, "_keep_good", "last good state copy"
+
+    def _keep_good(self, good: State) -> None:
+        """Copy the state and the solver extras a failure falls back to (``_fail``)."""
+        good.copy_from(self.solver.state)
+        self._good_extras = (good.step, {k: np.array(v, copy=True) for k, v in self._extras().items()})
+
+    def _stage(self, i: int, ck_meta: dict | None, stop_after_steps: int | None) -> None:
         case, solver = self.case, self.solver
         stage = case.stages[i]
         res = self.results[i]
         sdir = self._stage_dir(stage["name"])
         wall0 = _time.perf_counter() - (res.wall_s if ck_meta else 0.0)
-        if ck_meta is None:
-            rf = stage.get("restart_from")
-            if rf is not None:
-                self.load_state(self.out / "stages" / rf / "end_state.h5")
-        t0_stage = ck_meta["stage_t0"] if ck_meta else solver.state.t
-        if self.wheel is not None:
-            self.wheel.stage_start(self, i, sdir, resumed=ck_meta is not None)
-        stage_drive(solver, case, stage)
-        solver.stage_t0 = t0_stage
-        if ck_meta and "element_health" in ck_meta:  # the stage's distortion record so far
-            solver.restore_element_health(ck_meta["element_health"])
-        if self.erosion:
-            self.erosion.enabled = stage["erosion"]
-        if ck_meta is None:
-            ke0 = solver.nodal_kinetic_energy()
-            apply_initial_velocity(solver, stage)
+        with self._section("stage start"):  # restart_from, the drive, initial velocities, writers
+            if ck_meta is None:
+                rf = stage.get("restart_from")
+                if rf is not None:
+                    self.load_state(self.out / "stages" / rf / "end_state.h5")
+            t0_stage = ck_meta["stage_t0"] if ck_meta else solver.state.t
             if self.wheel is not None:
-                self.wheel.initial_velocity(stage, solver)
-            solver.state.energy.E0 += solver.nodal_kinetic_energy() - ke0  # the stage's initial velocities
-            res.t_start = t0_stage
-        qs = stage["kind"] == "quasi_static"
-        relax = stage["relaxation"]
-        duration = stage["duration_s"]
-        t_end = t0_stage + (stage.get("max_duration_s", 3.0 * duration) if qs else duration)
-        t_min = t0_stage + relax.get("min_time_s", max(solver.stage_amplitude_end, duration if not qs else 0.0)) \
-            if qs else t_end
-        out = stage["output"]
-        h_dt = out.get("history_interval_s", duration / out["history_points"])
-        f_dt = out.get("field_interval_s", duration / out["field_frames"])
-        next_h = ck_meta["next_h"] if ck_meta else t0_stage
-        next_f = ck_meta["next_f"] if ck_meta else t0_stage
-        if ck_meta:
-            hist = HistoryWriter(sdir / "history.h5", sdir / "history.csv", mode="a")
-            hist.truncate_after(solver.state.t)
-            fields = FieldWriter.reopen(sdir, "fields", resume_time=solver.state.t)
-        else:
-            hist = HistoryWriter(sdir / "history.h5", sdir / "history.csv")
-            fields = FieldWriter(sdir, "fields", self.model.X,
-                                 [(b.cell_type, b.conn, b.name) for b in self.model.blocks]
-                                 + [("quad", f, f"facets_{k}") for k, f in self.model.facets.items()])
-        pbar = self._progress(stage["name"], i, t0_stage, t_end)
+                self.wheel.stage_start(self, i, sdir, resumed=ck_meta is not None)
+            stage_drive(solver, case, stage)
+            solver.stage_t0 = t0_stage
+            if ck_meta and "element_health" in ck_meta:  # the stage's distortion record so far
+                solver.restore_element_health(ck_meta["element_health"])
+            if self.erosion:
+                self.erosion.enabled = stage["erosion"]
+            if ck_meta is None:
+                ke0 = solver.nodal_kinetic_energy()
+                apply_initial_velocity(solver, stage)
+                if self.wheel is not None:
+                    self.wheel.initial_velocity(stage, solver)
+                solver.state.energy.E0 += solver.nodal_kinetic_energy() - ke0  # the stage's initial velocities
+                res.t_start = t0_stage
+            qs = stage["kind"] == "quasi_static"
+            relax = stage["relaxation"]
+            duration = stage["duration_s"]
+            t_end = t0_stage + (stage.get("max_duration_s", 3.0 * duration) if qs else duration)
+            t_min = t0_stage + relax.get("min_time_s", max(solver.stage_amplitude_end, duration if not qs else 0.0)) \
+                if qs else t_end
+            out = stage["output"]
+            h_dt = out.get("history_interval_s", duration / out["history_points"])
+            f_dt = out.get("field_interval_s", duration / out["field_frames"])
+            next_h = ck_meta["next_h"] if ck_meta else t0_stage
+            next_f = ck_meta["next_f"] if ck_meta else t0_stage
+            if ck_meta:
+                hist = HistoryWriter(sdir / "history.h5", sdir / "history.csv", mode="a")
+                hist.truncate_after(solver.state.t)
+                fields = FieldWriter.reopen(sdir, "fields", resume_time=solver.state.t)
+            else:
+                hist = HistoryWriter(sdir / "history.h5", sdir / "history.csv")
+                fields = FieldWriter(sdir, "fields", self.model.X,
+                                     [(b.cell_type, b.conn, b.name) for b in self.model.blocks]
+                                     + [("quad", f, f"facets_{k}") for k, f in self.model.facets.items()])
+            pbar = self._progress(stage["name"], i, t0_stage, t_end)
+        if self.profile is not None:  # from here on the components are timed (explicit/profile.py)
+            self.profile.wrap_all(self.profile_targets(hist))
         last_ck = _time.perf_counter()
         first_ck = True  # the stage's first checkpoint comes early (solver.first_checkpoint_s/_steps)
         good = State(self.model)
@@ -271,8 +317,7 @@ class StageRunner:
         try:
             while solver.state.t < t_end - 1e-15 * max(1.0, t_end):
                 if solver.state.step % good_every == 0:
-                    good.copy_from(solver.state)
-                    self._good_extras = (good.step, {k: np.array(v, copy=True) for k, v in self._extras().items()})
+                    self._keep_good(good)
                 try:
                     dt = solver.step(t_end)
                 except SolverError:
@@ -336,43 +381,43 @@ class StageRunner:
         finally:
             if pbar is not None:
                 pbar.close()
-        # stage end: final history row and frame, end state, summary
-        if not hist.as_arrays() or hist.as_arrays()["time"][-1] < solver.state.t:
-            hist.append(self.history_row(stage, i))
+        with self._section("stage end"):  # final history row and frame, end state, summary
+            if not hist.as_arrays() or hist.as_arrays()["time"][-1] < solver.state.t:
+                hist.append(self.history_row(stage, i))
+                if self.wheel is not None:
+                    self.wheel.sample(self, i)
+            if not fields.times.size or fields.times[-1] < solver.state.t:
+                self.write_fields(fields, out["distortion"])
+            hist.close()
+            fields.close()
+            res.t_end = solver.state.t
+            res.wall_s = _time.perf_counter() - wall0
+            res.status = "completed"
+            if qs and converged is None:  # the criterion is checked every 50 steps: the last step counts too
+                crit = self.relaxation_criterion()
+                if crit["ke_ratio"] < relax["ke_ratio"] and crit["residual"] < relax["residual"]:
+                    converged = crit
+            if qs and converged is None and not stage.get("allow_unconverged", False):
+                res.status = "not_converged"
+            if qs:
+                res.criterion = converged or {**self.relaxation_criterion(), "converged": False}
+                res.criterion.setdefault("converged", True)
+                res.criterion.update({"ke_ratio_limit": relax["ke_ratio"], "residual_limit": relax["residual"]})
+            res.health = self.health()
             if self.wheel is not None:
-                self.wheel.sample(self, i)
-        if not fields.times.size or fields.times[-1] < solver.state.t:
-            self.write_fields(fields, out["distortion"])
-        hist.close()
-        fields.close()
-        res.t_end = solver.state.t
-        res.wall_s = _time.perf_counter() - wall0
-        res.status = "completed"
-        if qs and converged is None:  # the criterion is checked every 50 steps: the last step counts too
-            crit = self.relaxation_criterion()
-            if crit["ke_ratio"] < relax["ke_ratio"] and crit["residual"] < relax["residual"]:
-                converged = crit
-        if qs and converged is None and not stage.get("allow_unconverged", False):
-            res.status = "not_converged"
-        if qs:
-            res.criterion = converged or {**self.relaxation_criterion(), "converged": False}
-            res.criterion.setdefault("converged", True)
-            res.criterion.update({"ke_ratio_limit": relax["ke_ratio"], "residual_limit": relax["residual"]})
-        res.health = self.health()
-        if self.wheel is not None:
-            self.wheel.stage_end(self, i, sdir, res)
-        self.save_state(sdir / "end_state.h5", {"stage": stage["name"]})
-        self.checkpoint(i + 1, 0.0, 0.0, solver.state.t, started=False)
-        self.write_status("running")
-        if res.status == "not_converged":
-            c = res.criterion
-            msg = (f"quasi-static stage {stage['name']!r} did not converge by t = {solver.state.t:.6g} s "
-                   f"(residual {c['residual']:.3g} against {c['residual_limit']:.3g}, E_kin/E_int "
-                   f"{c['ke_ratio']:.3g} against {c['ke_ratio_limit']:.3g}); its end state is kept. Lengthen "
-                   "max_duration_s or set allow_unconverged = true in the stage; "
-                   "'fesnow run --resume' continues with the next stage")
-            self.write_status("not_converged", msg)
-            raise StageNotConverged(msg)
+                self.wheel.stage_end(self, i, sdir, res)
+            self.save_state(sdir / "end_state.h5", {"stage": stage["name"]})
+            self.checkpoint(i + 1, 0.0, 0.0, solver.state.t, started=False)
+            self.write_status("running")
+            if res.status == "not_converged":
+                c = res.criterion
+                msg = (f"quasi-static stage {stage['name']!r} did not converge by t = {solver.state.t:.6g} s "
+                       f"(residual {c['residual']:.3g} against {c['residual_limit']:.3g}, E_kin/E_int "
+                       f"{c['ke_ratio']:.3g} against {c['ke_ratio_limit']:.3g}); its end state is kept. Lengthen "
+                       "max_duration_s or set allow_unconverged = true in the stage; "
+                       "'fesnow run --resume' continues with the next stage")
+                self.write_status("not_converged", msg)
+                raise StageNotConverged(msg)
 
     def _flush_writers(self, hist) -> None:
         """Flush the stage's history and the wheel's record (a HistoryWriter too) before a checkpoint."""
