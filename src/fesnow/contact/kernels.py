@@ -60,6 +60,11 @@ NPAR = 14
 OUT_W = 25
 # status
 OPEN, STICK, SLIP = 0, 1, 2
+# project_quad's defaults as typed values for the callers inside kernels: an omitted argument or an int
+# literal is a type signature of its own (a second compile of project_quad), np.int64 is the int64 of the
+# callers that pass their own iteration count
+NO_REJECT = 1e300
+MAXIT = np.int64(6)
 
 
 @njit(cache=True, inline="always")

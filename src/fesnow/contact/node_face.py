@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from .kernels import (O_DMAX, O_WORK, P_DEPTH, P_DTPREV, P_MORTAR, P_SKIPPREV, P_TOL, _contact_node, _node_winv,
-                      _open_node, _prev_work_node, _reset_row, project_quad)
+from .kernels import (MAXIT, NO_REJECT, O_DMAX, O_WORK, P_DEPTH, P_DTPREV, P_MORTAR, P_SKIPPREV, P_TOL, _contact_node,
+                      _node_winv, _open_node, _prev_work_node, _reset_row, project_quad)
 
 
 @njit(parallel=True, cache=True)
@@ -231,7 +231,7 @@ def mortar_node_weights(s_faces, s_faces_loc, dual, X, u, faces, cptr, cand, nsu
                                 xq[b, 0] = X[m, 0] + u[m, 0]
                                 xq[b, 1] = X[m, 1] + u[m, 1]
                                 xq[b, 2] = X[m, 2] + u[m, 2]
-                            mx, me, cx, cy, cz, nx, ny, nz = project_quad(xq, p0, p1, p2, 0.0, 0.0)
+                            mx, me, cx, cy, cz, nx, ny, nz = project_quad(xq, p0, p1, p2, 0.0, 0.0, NO_REJECT, MAXIT)
                             if abs(mx) > 1.0 + 1e-9 or abs(me) > 1.0 + 1e-9:
                                 continue
                             if nx * c0 + ny * c1 + nz * c2 >= 0.0:

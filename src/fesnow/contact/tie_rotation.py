@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .kernels import project_quad
+from .kernels import MAXIT, NO_REJECT, project_quad
 from .tie_weights import _candidates
 
 
@@ -23,7 +23,7 @@ def _patch_faces(P, Nrm, faces, X, cptr, cand, tol, out, cnt):
             for a in range(4):
                 for i in range(3):
                     xq[a, i] = X[faces[f, a], i]
-            xi, eta, cx, cy, cz, nx, ny, nz = project_quad(xq, P[q, 0], P[q, 1], P[q, 2], 0.0, 0.0)
+            xi, eta, cx, cy, cz, nx, ny, nz = project_quad(xq, P[q, 0], P[q, 1], P[q, 2], 0.0, 0.0, NO_REJECT, MAXIT)
             if abs(xi) > 1.0 + 1e-6 or abs(eta) > 1.0 + 1e-6:
                 continue
             if nl > 0.0 and abs(nx * Nrm[q, 0] + ny * Nrm[q, 1] + nz * Nrm[q, 2]) < 0.5 * nl:

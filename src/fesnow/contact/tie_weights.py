@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .kernels import project_quad
+from .kernels import MAXIT, NO_REJECT, project_quad
 from .search import build_candidates
 
 
@@ -24,7 +24,7 @@ def _project_points(P, Nrm, faces, X, cptr, cand, tol, face_out, xi_out, gap_out
             for a in range(4):
                 for i in range(3):
                     xq[a, i] = X[faces[f, a], i]
-            xi, eta, cx, cy, cz, nx, ny, nz = project_quad(xq, P[q, 0], P[q, 1], P[q, 2], 0.0, 0.0)
+            xi, eta, cx, cy, cz, nx, ny, nz = project_quad(xq, P[q, 0], P[q, 1], P[q, 2], 0.0, 0.0, NO_REJECT, MAXIT)
             if abs(xi) > 1.0 + 1e-6 or abs(eta) > 1.0 + 1e-6:
                 continue
             nl = np.sqrt(Nrm[q, 0] ** 2 + Nrm[q, 1] ** 2 + Nrm[q, 2] ** 2)
@@ -55,7 +55,7 @@ def _candidates(P, faces, X, expand):
     cand = np.zeros(max(16, 8 * P.shape[0]), np.int64)
     u0 = np.zeros_like(Xa)
     while True:
-        n = build_candidates(ids, faces, Xa, u0, expand, cptr, cand)
+        n = build_candidates(ids, faces, Xa, u0, expand, cptr, cand, -1.0)  # lateral given: one signature
         if n <= cand.size:
             return cptr, cand
         cand = np.zeros(int(1.5 * n) + 16, np.int64)

@@ -111,7 +111,7 @@ class RotationalNodes:
         for b in self.blocks:
             b.registry = self
             b.rconn = np.searchsorted(self.nodes, b.conn).astype(np.int64)
-            b.rnodes = np.searchsorted(self.nodes, b.nodes).astype(np.int64)
+            b.rnodes = np.searchsorted(self.nodes, b.nodes).astype(np.int32)  # the gather's dtype
         self.nr = self.nodes.size
         self.inertia = np.zeros(self.nr)
         self.mom = np.zeros((self.nr, 3))
@@ -384,10 +384,12 @@ class ShellBlock:
         flat = self.conn.reshape(-1)
         order = np.argsort(flat, kind="stable")
         nodes, counts = np.unique(flat[order], return_counts=True)
-        self.nodes = nodes.astype(np.int64)
+        # the gather's CSR arrays in the hexahedra's dtypes (model.ElementBlock.prepare): one compiled
+        # signature of scatter.gather_add for every block (and for the moments, rnodes below)
+        self.nodes = nodes.astype(np.int32)
         self.ptr = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
-        self.idx_e = (order // 4).astype(np.int64)
-        self.idx_a = (order % 4).astype(np.int64)
+        self.idx_e = (order // 4).astype(np.int32)
+        self.idx_a = (order % 4).astype(np.int8)
         nch = max(1, min(256, self.ne))
         self.F3 = np.zeros((nch, 3, 3))
         self.s6 = np.zeros((nch, 6))
