@@ -23,11 +23,13 @@ CASE = Path(__file__).parent.parent / "cases" / "tread_block_on_snow.toml"
 
 def short_tread_block(tmp_path) -> Path:
     """The tread block on snow (elements of two laws, a coupling, a two-pass contact pair, erosion,
-    geostatic start) shortened to 0.5 ms per stage (about 130 steps each), the load's ramp with it."""
+    geostatic start) shortened to 0.5 ms per stage (about 130 steps each), the load's ramp with it, and
+    the drag once more from the end of the press (``restart_from``: the step count starts again)."""
     d = tomllib.loads(CASE.read_text())
     for st in d["stage"]:
         st["duration_s"] = 5e-4
     d["amplitudes"]["press"]["t1_s"] = 5e-4
+    d["stage"].append({**d["stage"][1], "name": "redrag", "restart_from": "press"})
     return write_case(tmp_path / "case.toml", d)
 
 
@@ -46,7 +48,8 @@ def test_profile_changes_no_result(runs):
     """History CSVs and the run's per-stage steps and times equal to the byte with and without --profile."""
     a, b = runs["plain"], runs["profiled"]
     csvs = sorted(p.relative_to(a) for p in a.glob("stages/*/history.csv"))
-    assert [str(p) for p in csvs] == ["stages/drag/history.csv", "stages/press/history.csv"]
+    assert [str(p) for p in csvs] == ["stages/drag/history.csv", "stages/press/history.csv",
+                                      "stages/redrag/history.csv"]
     for rel in csvs:
         assert (a / rel).read_bytes() == (b / rel).read_bytes(), f"{rel} differs with --profile"
     assert not (a / "profile.json").exists()
@@ -55,7 +58,7 @@ def test_profile_changes_no_result(runs):
 def test_profile_json_names_the_components_and_covers_the_stage(runs):
     prof = json.loads((runs["profiled"] / "profile.json").read_text())
     stages = {s["name"]: s for s in json.loads((runs["profiled"] / "run.json").read_text())["stages"]}
-    assert list(prof) == ["press", "drag"]
+    assert list(prof) == ["press", "drag", "redrag"]
     for name, st in prof.items():
         comps = st["components"]
         for c in ("element block", "element snow", "gather into f_int", "contact block_snow",

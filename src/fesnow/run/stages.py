@@ -224,13 +224,13 @@ class StageRunner:
         prof = self.profile
         if prof is None:
             return self._stage(i, ck_meta, stop_after_steps)
-        name, step0 = self.case.stages[i]["name"], self.solver.state.step
+        name, steps0 = self.case.stages[i]["name"], self.results[i].steps  # (restart_from resets state.step)
         prof.start_stage(name)
         try:
             self._stage(i, ck_meta, stop_after_steps)
         finally:
             prof.uninstall()
-            prof.end_stage(self.solver.state.step - step0)
+            prof.end_stage(self.results[i].steps - steps0)
             atomic_write_json(self.out / "profile.json", prof.as_json())
             print(prof.table(name), flush=True)
 
@@ -306,11 +306,11 @@ class StageRunner:
                                      [(b.cell_type, b.conn, b.name) for b in self.model.blocks]
                                      + [("quad", f, f"facets_{k}") for k, f in self.model.facets.items()])
             pbar = self._progress(stage["name"], i, t0_stage, t_end)
+            good = State(self.model)  # the last good state (_keep_good)
         if self.profile is not None:  # from here on the components are timed (explicit/profile.py)
             self.profile.wrap_all(self.profile_targets(hist))
         last_ck = _time.perf_counter()
         first_ck = True  # the stage's first checkpoint comes early (solver.first_checkpoint_s/_steps)
-        good = State(self.model)
         good_every = 200
         steps0 = solver.state.step
         converged = None
