@@ -1,7 +1,7 @@
 """Every ``fesnow bench`` kind in one sitting, at 1 and 2 threads, as one markdown table with the ratios
 issue 17 names and the machine's state (load average at the start and the end).
 
-    python benchmarks/bench_all.py [--elements 100000] [--steps 10] [--repeats 5] [--out benchmarks/results.md]
+    python benchmarks/bench_all.py [--elements 100000] [--steps 20] [--repeats 5] [--out benchmarks/results.md]
 
 Kinds: hex8 (C3D8R, Neo-Hookean), fbar (``hex8 --formulation C3D8``), snow (the cap law in compaction),
 shell (S4R, three rebar layers), contact (block sliding on R3D4 road facets), and any further kind
@@ -65,8 +65,8 @@ def table(rows: list[dict], load0, load1, started: str, wall: float) -> str:
     lines = [f"# fesnow bench, all kinds ({started}, {wall:.0f} s)", "",
              f"Machine: {os.cpu_count()} cores, load average {load0[0]:.2f} {load0[1]:.2f} {load0[2]:.2f} at "
              f"the start ({state}: 1-min load {'>' if load0[0] > 0.5 else '<='} 0.5), {load1[0]:.2f} "
-             f"{load1[1]:.2f} {load1[2]:.2f} at the end. Command: `python benchmarks/bench_all.py "
-             f"{' '.join(sys.argv[1:])}`.", "",
+             f"{load1[1]:.2f} {load1[2]:.2f} at the end. Command: "
+             f"`{' '.join(['python benchmarks/bench_all.py', *sys.argv[1:]])}`.", "",
              "| kind | law | elements | threads | ns per element-cycle | steps/s | bytes/element | peak RSS MiB "
              "| 2-thread speed-up | other |", "|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
@@ -101,7 +101,7 @@ def table(rows: list[dict], load0, load1, started: str, wall: float) -> str:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--elements", type=int, default=100_000, help="hex8 elements (F-bar, snow, shell: a quarter)")
-    ap.add_argument("--steps", type=int, default=10)
+    ap.add_argument("--steps", type=int, default=20, help="steps per repeat (fesnow bench's default)")
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--threads", type=int, nargs="+", default=[1, 2])
     ap.add_argument("--kinds", nargs="+", help="only these kinds (default: all that fesnow bench lists)")

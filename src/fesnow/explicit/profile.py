@@ -31,7 +31,8 @@ def component_label(obj, role: str = "") -> str:
     label = f"{kind} {name}" if isinstance(name, str) and name else kind
     return f"{label} ({role})" if role else label
 
-_NONE = object()
+
+_NONE = object()  # "the object had no instance attribute of its own"
 
 
 class StepProfile:

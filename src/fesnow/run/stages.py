@@ -75,7 +75,8 @@ class StageRunner:
     def __init__(self, case: Case, out_dir: str | Path, *, progress: bool | str = True, threads: int | None = None,
                  profile: bool = False):
         """``profile``: time every component of each stage (explicit/profile.py): a table per stage on
-        stdout and ``profile.json`` in the run directory; the results are the same as without."""
+        stdout and ``profile.json`` in the run directory (of the stages this process ran: a resumed run's
+        covers the part after the resume); the results are the same as without."""
         self.case = case
         self.profile = StepProfile() if profile else None
         self.out = Path(out_dir)
