@@ -13,6 +13,7 @@ import numpy as np
 
 from fesnow.elements import hex8_kernels as hk  # column names of the per-chunk output rows
 from fesnow.explicit import node_kernels as nk
+from fesnow.explicit.profile import component_label
 from fesnow.io.checkpoint import CheckpointError
 from fesnow.model import Model, n_chunks
 
@@ -480,7 +481,6 @@ class Solver:
 
     def profile_targets(self):
         """(object, method, label) of the step's components, for ``explicit.profile.StepProfile``."""
-        from fesnow.explicit.profile import component_label
         yield self, "step", "step, rest (dt, amplitudes, prescribed velocities)"
         yield self, "internal_forces", "element forces: error codes, sums"
         yield self, "check_corners", "element health (corner check)"
