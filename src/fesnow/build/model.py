@@ -114,18 +114,21 @@ def check_step_budget(case, model: Model, safety: float | None = None) -> None:
     """Refuse a stage whose duration needs more than MAX_STEPS_PER_STAGE steps.
 
     The stable step is estimated without running anything: dt ~ s L / c per hexahedron block with
-    L = V0^(1/3) / sqrt(3) (the one-point bound of ``hex8_kernels`` for a cube) and the dilatational wave
+    L = V0^(1/3) / sqrt(3) (the one-point bound of ``hex8_kernels`` for a cube), L = h for a particle
+    block (the grid's CFL bound, ``mpm.kernels.particle_stress``), and the dilatational wave
     speed c = sqrt((K + 4G/3) / rho) (Belytschko, Liu & Moran, Nonlinear Finite Elements, 2000, §6.3);
     a mass-scaling target raises it, ``dt_max_s`` lowers it. Quasi-static stages count max_duration_s
     (default 3 x duration_s)."""
     s = case.data["solver"]["safety_factor"] if safety is None else safety
     dts = []
     for b in model.blocks:
-        if getattr(b, "cell_type", "") != "hexahedron" or b.V0 is None or not b.ne:
+        mpm = getattr(b, "formulation", "") == "MPM"
+        if (getattr(b, "cell_type", "") != "hexahedron" and not mpm) or b.V0 is None or not b.ne:
             continue
         K, G = b.law.moduli(b.params)
         c = math.sqrt(max(K + 4.0 * G / 3.0, 1e-300) / b.props[0])
-        dts.append((b.part, s * float(np.min(b.V0)) ** (1.0 / 3.0) / math.sqrt(3.0) / c))
+        L = float(np.min(b.grid.h)) if mpm else float(np.min(b.V0)) ** (1.0 / 3.0) / math.sqrt(3.0)
+        dts.append((b.part, s * L / c))
     if not dts:
         return
     for i, st in enumerate(case.stages):

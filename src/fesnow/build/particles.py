@@ -34,5 +34,5 @@ def build_particle_part(i: int, p: dict, law, params, X: np.ndarray, conn: np.nd
     xp, vp = seed_hexahedra(X, conn, grid.h, mp["particles_per_cell"])
     ids = np.arange(first_node, first_node + len(xp))[:, None]
     blk = ParticleBlock(p["name"], p["name"], ids, law, params, law.pack(params), vp, grid,
-                        beta=mp["pic_blend"])
+                        beta=mp["pic_blend"], top_z=float(hi[2]))
     return blk, xp

@@ -32,6 +32,7 @@ class ParticleBlock:
     V0: np.ndarray  #: (np,) reference volumes
     grid: Grid
     beta: float = 1.0  #: PIC blend of the particle velocity (1: APIC)
+    top_z: float | None = None  #: top of the seed mesh (the free surface of a geostatic start)
     formulation: str = "MPM"
     mass_scale: np.ndarray | None = None
     cell_type = "vertex"

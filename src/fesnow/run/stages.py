@@ -207,7 +207,7 @@ class StageRunner:
             bi = names.index(ist["part"])
             b, bs = self.model.blocks[bi], self.solver.state.blocks[bi]
             zc = self.model.X[b.conn][:, :, 2].mean(axis=1)
-            top = ist.get("surface_z_m", float(self.model.X[b.conn][:, :, 2].max()))
+            top = ist.get("surface_z_m", getattr(b, "top_z", None) or float(self.model.X[b.conn][:, :, 2].max()))
             nu = float(b.params.get("nu", 0.3))
             k0 = ist.get("k0", nu / (1.0 - nu))
             sig = geostatic_stress(zc, top, b.props[0], ist["gravity_mps2"], k0)
