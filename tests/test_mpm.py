@@ -197,3 +197,31 @@ def test_bad_mpm_input_names_the_key(tmp_path, edit, key):
         case = load_case(write_case(tmp_path / "bad.toml", c))
         StageRunner(case, tmp_path / "r", progress=False)
     assert key in str(e.value), str(e.value)
+
+
+def test_block_table_of_the_stud_on_material_point_snow(tmp_path):
+    """``fesnow block`` on cases/stud_in_snow_mpm.toml (2 mm grid, 1.5 ms stages): the snow is the pairs'
+    slave, so block.csv turns the pair's force into the force on the block: the snow pushes the patch up
+    (Fz_N > 0) and the pin back against the drag (Fx_N < 0); the sinkage is measured from the seed mesh's
+    top (z = 0)."""
+    import tomllib
+    from fesnow.cli import main
+    from pathlib import Path
+    c = tomllib.load(open(Path(__file__).parents[1] / "cases" / "stud_in_snow_mpm.toml", "rb"))
+    c["part"][2]["mpm"]["cell_m"] = 0.002
+    c["stage"][0]["duration_s"] = 0.0015
+    c["amplitudes"]["press"]["t1_s"] = 0.001
+    c["stage"][1]["duration_s"] = 0.0015
+    c["amplitudes"]["drag"]["t1_s"] = 0.0005
+    run = tmp_path / "run"
+    assert main(["run", str(write_case(tmp_path / "stud.toml", c)), "--out", str(run), "--quiet", "--no-plots"]) == 0
+    assert main(["block", str(run), "--pair", "pin_snow", "--name", "stud.csv"]) == 0
+    assert main(["block", str(run)]) == 0
+    pin = pd.read_csv(run / "stages" / "drag" / "stud.csv")
+    patch = pd.read_csv(run / "stages" / "drag" / "block.csv")
+    late = pin["displacement_m"] > 0.5 * pin["displacement_m"].iloc[-1]
+    print(f"pin Fx {pin['Fx_N'][late].mean():.3f} N, patch Fz {patch['Fz_N'][late].mean():.3f} N, "
+          f"sinkage {patch['sinkage_m'].iloc[-1] * 1e3:.2f} mm")
+    assert pin["Fx_N"][late].mean() < 0.0
+    assert patch["Fz_N"][late].mean() > 0.0
+    assert 0.0 < patch["sinkage_m"].iloc[-1] < 0.004

@@ -36,16 +36,17 @@ COLUMNS = ("time_s", "displacement_m", "slip_speed_mps", "Fx_N", "Fz_N", "mu_app
            "sinkage_m", "contact_area_m2")
 
 
-def _resultant(h: dict, pair: str, ax: str) -> np.ndarray:
-    """x/y/z force of the pair on its pass-1 slave (the block): pass 1 minus pass 2 (if two_pass)."""
+def _resultant(h: dict, pair: str, ax: str, sign: float = 1.0) -> np.ndarray:
+    """x/y/z force of the pair on its pass-1 slave (the block): pass 1 minus pass 2 (if two_pass);
+    ``sign`` -1 when the snow is the slave (material points), so that it is the force on the block."""
     f = h[f"C_{pair}_Fn_{ax}"] + h[f"C_{pair}_Ft_{ax}"]
     if f"C_{pair}_pass2_Fn_{ax}" in h:
         f = f - (h[f"C_{pair}_pass2_Fn_{ax}"] + h[f"C_{pair}_pass2_Ft_{ax}"])
-    return f
+    return sign * f
 
 
 def block_table(h: dict, body: str, pair: str, bottom: str, z_bottom0: float, z_surface0: float,
-                area_per_node: float) -> dict[str, np.ndarray]:
+                area_per_node: float, sign: float = 1.0) -> dict[str, np.ndarray]:
     """The block.csv columns of one stage's history ``h`` (module docstring)."""
     need = [f"RB_{body}_U_x", f"RB_{body}_V_x", f"RB_{body}_RF_x", f"C_{pair}_Fn_x", f"C_{pair}_active",
             f"U_{bottom}_z"]
@@ -53,7 +54,7 @@ def block_table(h: dict, body: str, pair: str, bottom: str, z_bottom0: float, z_
     if miss:
         raise KeyError(f"history has no column {miss[0]!r} (body {body!r}, pair {pair!r}, bottom set {bottom!r}; "
                        f"the stage's output needs displacement_sets = [{bottom!r}])")
-    fx, fz = _resultant(h, pair, "x"), _resultant(h, pair, "z")
+    fx, fz = _resultant(h, pair, "x", sign), _resultant(h, pair, "z", sign)
     v = h[f"RB_{body}_V_x"]
     with np.errstate(divide="ignore", invalid="ignore"):
         mu = np.where(fz > 0, -fx * np.sign(v) / np.where(fz > 0, fz, 1.0), 0.0)
@@ -67,26 +68,37 @@ def block_table(h: dict, body: str, pair: str, bottom: str, z_bottom0: float, z_
 _GEOMETRY: dict = {}  # (mesh, bottom, surface) -> geometry: sweep points share a mesh
 
 
-def _geometry(run_dir: Path, bottom: str, surface: str) -> tuple[float, float, float]:
-    """Initial mean z of the bottom set, top z of the snow surface set, bottom face area per node, from
-    the run's case: case.toml (fesnow run) or case.json (a sweep point)."""
+def _geometry(run_dir: Path, bottom: str, surface: str, pair: str) -> tuple[float, float, float, float]:
+    """Initial mean z of the bottom set, top z of the snow surface set, bottom face area per node and the
+    sign of the pair's force on the block, from the run's case: case.toml (fesnow run) or case.json (a
+    sweep point). With material-point snow (docs/mpm.md) the snow is the pair's slave (sign -1) and its
+    surface the top of its seed mesh."""
     from fesnow.build import load_case, validate_case
     from fesnow.build.mesh import build_mesh
     if (run_dir / "case.toml").is_file():
         case = load_case(run_dir / "case.toml")
     else:
         case = validate_case(json.loads((run_dir / "case.json").read_text()), None)
-    key = (json.dumps(case.data["mesh"], sort_keys=True, default=str), bottom, surface)
+    key = (json.dumps(case.data["mesh"], sort_keys=True, default=str), bottom, surface, pair)
     if key in _GEOMETRY:
         return _GEOMETRY[key]
     mesh = build_mesh(case)
-    for s in (bottom, surface):
-        if s not in mesh.node_sets:
-            raise KeyError(f"node set {s!r} not in the run's mesh")
+    mpm = {p["name"]: p for p in case.data["part"] if p.get("formulation") == "MPM"}
+    pairs = {c["name"]: c for c in case.data.get("contact", [])}
+    sign = -1.0 if pair in pairs and pairs[pair]["slave"] in mpm else 1.0
+    if surface not in mesh.node_sets and mpm:
+        seeds = np.concatenate([mesh.conn[mesh.element_sets[p["elements"]]].reshape(-1) for p in mpm.values()])
+        z_top = float(mesh.X[seeds, 2].max())
+    elif surface in mesh.node_sets:
+        z_top = float(mesh.X[mesh.node_sets[surface], 2].max())
+    else:
+        raise KeyError(f"node set {surface!r} not in the run's mesh")
+    if bottom not in mesh.node_sets:
+        raise KeyError(f"node set {bottom!r} not in the run's mesh")
     zb = mesh.X[mesh.node_sets[bottom]]
     lo, hi = zb[:, :2].min(axis=0), zb[:, :2].max(axis=0)
     area = float(np.prod(hi - lo))  # the bottom of a box block: its x-y extent
-    _GEOMETRY[key] = (float(zb[:, 2].mean()), float(mesh.X[mesh.node_sets[surface], 2].max()), area / len(zb))
+    _GEOMETRY[key] = (float(zb[:, 2].mean()), z_top, area / len(zb), sign)
     return _GEOMETRY[key]
 
 
@@ -96,7 +108,7 @@ def write_block_csv(run_dir: str | Path, body: str = "backing", pair: str = "blo
     """Write ``stages/<stage>/<name>`` (atomically) for each stage whose history holds the drive's
     x velocity (default: the stages where the backing moved in x); returns the paths."""
     run_dir = Path(run_dir)
-    zb0, zs0, a_node = _geometry(run_dir, bottom, surface)
+    zb0, zs0, a_node, sign = _geometry(run_dir, bottom, surface, pair)
     out = []
     for h5 in sorted((run_dir / "stages").glob("*/history.h5")):
         h = read_history(h5)
@@ -104,7 +116,7 @@ def write_block_csv(run_dir: str | Path, body: str = "backing", pair: str = "blo
             continue
         if stages is None and not (f"RB_{body}_V_x" in h and np.abs(h[f"RB_{body}_V_x"]).max() > 0):
             continue
-        t = block_table(h, body, pair, bottom, zb0, zs0, a_node)
+        t = block_table(h, body, pair, bottom, zb0, zs0, a_node, sign)
         buf = io.StringIO()
         w = csv.writer(buf, lineterminator="\n")
         w.writerow(COLUMNS)
