@@ -25,7 +25,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 #: kind -> (fesnow bench arguments, elements divisor)
 KINDS = {"hex8": (["hex8", "--formulation", "C3D8R"], 1), "fbar": (["hex8", "--formulation", "C3D8"], 4),
-         "snow": (["snow"], 4), "shell": (["shell"], 4), "contact": (["contact"], 1)}
+         "snow": (["snow"], 4), "shell": (["shell"], 4), "contact": (["contact"], 1), "mpm": (["mpm"], 4)}
 
 
 def listed_kinds() -> list[str]:
@@ -80,7 +80,8 @@ def table(rows: list[dict], load0, load1, started: str, wall: float) -> str:
             steps_s = 1e9 / r["ns_per_step"]
         else:
             other = ", ".join(f"{x} {r[x]:.2f}" if isinstance(r[x], float) else f"{x} {r[x]}"
-                              for x in ("plastic_fraction", "rebar_layers") if x in r)
+                              for x in ("plastic_fraction", "rebar_layers", "grid_nodes", "ratio_to_cap_hex")
+                              if x in r)
             steps_s = r.get("steps_per_s")
         lines.append(f"| {k} | {r.get('law', r.get('master', ''))} | {r.get('elements')} | {t} | "
                      f"{_f(r.get('ns_per_element_cycle'))} | {_f(steps_s, '{:.1f}')} | "
@@ -89,9 +90,16 @@ def table(rows: list[dict], load0, load1, started: str, wall: float) -> str:
     hex1 = ns.get(("hex8", 1))
     ratios = [("snow cap hex / Neo-Hookean hex (aim <= 2)", "snow"), ("shell / hex8 (aim <= 1.5)", "shell"),
               ("F-bar / hex8 (F-bar aim <= 1000 ns)", "fbar")]
+    if ("mpm", 1) in by:  # a particle-step against the cap hexahedron of the same run (issue 16: aim <= 2)
+        lines_mpm = [("MPM particle-step / cap hex element-cycle, same process (aim <= 2)",
+                      by[("mpm", 1)].get("ratio_to_cap_hex"))]
+    else:
+        lines_mpm = []
     lines += ["", "| ratio (1 thread) | value |", "|---|---|"]
     for label, k in ratios:
         v = ns.get((k, 1)) / hex1 if hex1 and ns.get((k, 1)) else None
+        lines.append(f"| {label} | {_f(v, '{:.2f}')} |")
+    for label, v in lines_mpm:
         lines.append(f"| {label} | {_f(v, '{:.2f}')} |")
     if hex1:
         lines.append(f"| hex8 ns per element-cycle, 1 thread (aim <= 150) | {hex1:.0f} |")

@@ -41,11 +41,11 @@ def run_mpm_bench(args) -> dict:
     h = solver.state.blocks[0]["hist"][solver.state.buf]
     k = solver.model.blocks[0].law.history.index("active_surface")
     n = solver.model.blocks[0].ne
-    res = {"benchmark": "mpm", "law": "drucker_prager_cap", "particles": n,
-           "ns_per_particle_step": out["ns_per_element_cycle"], "steps_per_s": out["steps_per_s"],
+    res = {"benchmark": "mpm", "law": "drucker_prager_cap", "particles": n, "elements": n,
+           "ns_per_particle_step": out["ns_per_element_cycle"], "ns_per_element_cycle": out["ns_per_element_cycle"], "steps_per_s": out["steps_per_s"],
            "min_ns_per_particle_step": out["min_ns_per_element_cycle"], "grid_nodes": solver.model.blocks[0].grid.n_nodes,
            "plastic_fraction": float((h[:, :, k] > 0).mean()), "peak_rss_mib": out["peak_rss_mib"],
-           "bytes_per_particle": out["bytes_per_element"], "steps": out["steps"], "repeats": out["repeats"]}
+           "bytes_per_particle": out["bytes_per_element"], "bytes_per_element": out["bytes_per_element"], "steps": out["steps"], "repeats": out["repeats"]}
     hexs = hex_block_solver(n, law_name="drucker_prager_cap", params={"preset": "thesis_fresh_snow"})
     ho = time_steps(hexs, args.steps, args.repeats)
     res["cap_hex_ns_per_element_cycle"] = ho["ns_per_element_cycle"]
