@@ -126,11 +126,11 @@ class ParticleBlock:
         s.energy.D_bv += float(out[:, OUT_DBV].sum())
 
     def cell_fields(self, bs: dict, buf: int, u: np.ndarray) -> dict[str, np.ndarray]:
-        """Per-particle output: stress, Mises, pressure, J, density and the law's history."""
+        """Per-particle output: stress, Mises, pressure, J, density, current volume V0 J, the law's history."""
         sig = bs["sig"][:, 0]
         J = np.linalg.det(bs["F"][buf][:, 0])
         out = {"stress": sig, "mises": von_mises(sig), "pressure": -sig[:, :3].mean(axis=1), "jacobian": J,
-               "density": self.props[0] / J}
+               "density": self.props[0] / J, "volume": self.V0 * J}
         h = bs["hist"][buf][:, 0]
         for k, name in enumerate(self.law.history):
             out[name] = h[:, k]
