@@ -225,3 +225,43 @@ def test_block_table_of_the_stud_on_material_point_snow(tmp_path):
     assert pin["Fx_N"][late].mean() < 0.0
     assert patch["Fz_N"][late].mean() > 0.0
     assert 0.0 < patch["sinkage_m"].iloc[-1] < 0.004
+
+
+def test_two_blocks_colliding_through_the_grid_conserve_momentum():
+    """Two 4 mm cubes of the thesis snow on one grid with no walls and no gravity, one thrown at the other
+    at 5 m/s: they meet through the grid (the method's own no-slip contact), compact and move on
+    together. The total momentum stays that of the throw to 1e-12 (the transfers and the grid forces
+    sum to zero), the mass is constant, the energy balance closes (1e-5; the grid's no-slip meeting is
+    inelastic: the transfers book about a fifth of the kinetic energy as E_visc) and the resting cube is
+    set moving (more than a third of the momentum passes to it)."""
+    from fesnow.explicit.solver import Solver
+    from fesnow.model import Model
+    law = get_law("drucker_prager_cap")
+    p = law.resolve({"preset": "thesis_fresh_snow"})
+    X1, c1, _, _ = box_mesh((0.004, 0.004, 0.004), (4, 4, 4))
+    X2, c2, _, _ = box_mesh((0.004, 0.004, 0.004), (4, 4, 4), origin=(0.0055, 0.0, 0.0))
+    X = np.vstack([X1, X2])
+    conn = np.vstack([c1, c2 + len(X1)])
+    grid = make_grid(np.zeros(3), np.array([0.0095, 0.004, 0.004]), 0.001, {}, 0.012)
+    xp, V0 = seed_hexahedra(X, conn, grid.h, 2)
+    blk = ParticleBlock("snow", "snow", np.arange(len(xp))[:, None], law, p, law.pack(p), V0, grid)
+    model = Model(xp, [blk], {})
+    model.prepare()
+    s = Solver(model)
+    left = xp[:, 0] < 0.005
+    s.state.v[left, 0] = 5.0
+    m = s.mass
+    P0 = (m[:, None] * s.state.v).sum(axis=0)
+    worst = 0.0
+    for _ in range(900):
+        s.step()
+        P = (m[:, None] * s.state.v).sum(axis=0)
+        worst = max(worst, float(np.abs(P - P0).max() / np.abs(P0).max()))
+    moved = float((m[~left] * s.state.v[~left, 0]).sum() / P0[0])
+    print(f"momentum drift {worst:.1e}, passed to the resting cube {moved:.0%}, "
+          f"energy error {s.state.energy.balance_error():.1e}, E_visc/E_kin0 "
+          f"{s.state.energy.D_bv / (0.5 * m[left].sum() * 25.0):.2%}")
+    assert worst < 1e-12
+    assert moved > 0.33
+    assert s.state.energy.balance_error() < 1e-5
+    assert blk.history_channels(s)["M_snow"] == pytest.approx(200.0 * 2 * 0.004 ** 3, rel=1e-12)

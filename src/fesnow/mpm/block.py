@@ -125,6 +125,14 @@ class ParticleBlock:
                         bs["fe"], s.fint, out)
         s.energy.D_bv += float(out[:, OUT_DBV].sum())
 
+    def history_channels(self, solver) -> dict[str, float]:
+        """``M_<part>`` (kg) and ``P_<part>_x|y|z`` (kg m/s, at t^(n-1/2)) of the particles."""
+        v = solver.state.v[self.pnodes]
+        out = {f"M_{self.part}": float(self.mp.sum())}
+        for d, ax in enumerate("xyz"):
+            out[f"P_{self.part}_{ax}"] = float(self.mp @ v[:, d])
+        return out
+
     def cell_fields(self, bs: dict, buf: int, u: np.ndarray) -> dict[str, np.ndarray]:
         """Per-particle output: stress, Mises, pressure, J, density, current volume V0 J, the law's history."""
         sig = bs["sig"][:, 0]

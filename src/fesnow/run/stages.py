@@ -479,6 +479,9 @@ class StageRunner:
         for name, w in s.energy.per_part_energy.items():
             row[f"E_int_{name}"] = float(w)
         row["added_mass"] = float(sum(self.solver.added_mass().values()))
+        for b in self.model.blocks:  # a block's own channels (material points: mass and momentum)
+            if hasattr(b, "history_channels"):
+                row.update(b.history_channels(self.solver))
         for name in stage["output"]["reaction_sets"]:
             ids = self.model.node_sets[name]
             for d, ax in enumerate("xyz"):
