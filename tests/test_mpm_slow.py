@@ -1,6 +1,6 @@
-"""Plate sinkage on material-point snow against the Lagrangian bed, and at two grid resolutions
-(docs/mpm.md, "Plate sinkage"). Slow: about 2 min (MPM 1 mm), 5 min (MPM 0.75 mm) and 12 min
-(Lagrangian 0.5 mm) on one core; run with -m slow."""
+"""Material-point snow against the Lagrangian bed (docs/mpm.md): plate sinkage at two grid resolutions
+(about 2 min for MPM 1 mm, 5 min for MPM 0.75 mm, 12 min for the Lagrangian 0.5 mm bed on one core) and a
+rigid wheel rolled free (about 8 min). Slow: run with -m slow."""
 from __future__ import annotations
 
 import numpy as np
@@ -73,3 +73,44 @@ def test_mpm_plate_sinkage_matches_the_fine_lagrangian_bed_and_converges(tmp_pat
     print("MPM 0.75 / MPM 1 mm - 1:", np.round(dev_res, 3))
     assert dev_lag.max() < 0.05
     assert dev_res.max() < 0.05
+
+
+def _wheel(tmp_path, mpm: bool, h: float) -> dict:
+    """The smooth rigid wheel of tests/test_traction_physics.py rolled free (200 N, 1 m/s) on its cap-snow
+    strip, the bed as C3D8R (``snow_bed``, h) or as material points (h grid, the same box)."""
+    import test_traction_physics as tp
+    from fesnow.build import validate_case
+    from fesnow.io.history import read_history
+    raw = {}
+    real = tp.validate_case
+    tp.validate_case = lambda r: raw.update(r) or r
+    try:
+        tp._case(tmp_path, cleats=False, slip=None)
+    finally:
+        tp.validate_case = real
+    if mpm:
+        inc = raw["mesh"]["include"]
+        raw["mesh"] = {"generator": "box", "size_m": [0.55, tp.WIDTH, 0.06], "origin_m": [-0.275, -tp.WIDTH / 2, -0.06],
+                       "divisions": [round(0.55 / h), max(1, round(tp.WIDTH / h)), round(0.06 / h)], "include": inc}
+        raw["part"] = [{"name": "snow", "elements": "all", "material": "snow", "formulation": "MPM",
+                        "mpm": {"cell_m": h, "walls": {"z-": "stick"}}}]
+        raw["contact"][0].update(slave="snow", penalty_scale=1.0, stability_cap=2.0)
+        raw["stage"][0]["bc"] = []
+    else:
+        raw["mesh"].update(fine_m=h, coarse_m=h)
+    res = StageRunner(validate_case(raw), tmp_path / "run", progress=False).run()
+    tr = read_history(tmp_path / "run" / "stages" / "roll" / "traction.h5")
+    sel = tr["time_s"] >= res[0].wheel["measure_window_s"][0]
+    return {k: float(np.mean(tr[k][sel])) for k in ("Fz_N", "RR_Fz", "DP_Fz", "sinkage_m")}
+
+
+def test_rigid_wheel_rolled_on_mpm_snow_against_the_lagrangian_bed(tmp_path):
+    """Free rolling at 200 N: the rut depth and the motion resistance RR/Fz on material points (10 mm
+    grid) within 3 % and 8 % of the Lagrangian bed at 10 mm (measured: 0.7 % and 6.0 %; at 7.5 mm both
+    0.0 % and 4.7 %, and MPM 10 -> 7.5 mm moves them 2.8 % and 2.0 %, docs/mpm.md)."""
+    lag = _wheel(tmp_path / "lag", False, 0.01)
+    mpm = _wheel(tmp_path / "mpm", True, 0.01)
+    print("Lagrangian", lag, "\nMPM", mpm)
+    assert mpm["Fz_N"] == pytest.approx(200.0, rel=0.05)
+    assert mpm["sinkage_m"] == pytest.approx(lag["sinkage_m"], rel=0.03)
+    assert mpm["RR_Fz"] == pytest.approx(lag["RR_Fz"], rel=0.08)
