@@ -431,3 +431,27 @@ def test_side_by_side_validates_every_case_before_any_runs(tmp_path, capsys):
     rc = main(["run", "--out", str(tmp_path / "da"), str(a)])  # the case after --out
     err = capsys.readouterr().err
     assert rc == 2 and "give the case(s) first" in err, err
+
+
+def test_the_run_directory_copy_reads_relative_mesh_files_from_anywhere(tmp_path, monkeypatch, capsys):
+    """A case reading its mesh from a file by a relative path: ``fesnow run`` copies it into DIR with the
+    path made absolute, so ``--resume``, ``fesnow block`` and the reports read the mesh from DIR's copy,
+    wherever they run (the copy with the relative path would look for DIR/../meshes)."""
+    from fesnow.io.mesh_import import write_mesh
+    from fesnow.meshing.box import box_mesh
+    (tmp_path / "meshes").mkdir()
+    (tmp_path / "cases").mkdir()
+    X, conn, sets, _ = box_mesh((0.03, 0.03, 0.02), (3, 3, 2))
+    write_mesh(tmp_path / "meshes" / "block.inp", X, [("hexahedron", conn, "BLOCK")],
+               node_sets={k: sets[k] for k in ("zmin", "zmax", "xmin", "ymin")})
+    case = block_case()
+    case["mesh"] = {"file": "../meshes/block.inp"}
+    case["stage"] = case["stage"][:1]
+    write_case(tmp_path / "cases" / "case.toml", case)
+    monkeypatch.chdir(tmp_path / "cases")
+    out = tmp_path / "elsewhere" / "run"
+    assert main(["run", "case.toml", "--out", str(out), "--quiet", "--no-plots"]) == 0
+    capsys.readouterr()
+    assert str((tmp_path / "meshes" / "block.inp").resolve()) in (out / "case.toml").read_text()
+    monkeypatch.chdir(tmp_path / "elsewhere")
+    load_case(out / "case.toml")  # the mesh found from the copy

@@ -74,6 +74,15 @@ def _resume_check(out: Path) -> None:
                            f"start it again with fesnow run CASE --out {out}")
 
 
+def _absolute_files(text: str, base: Path) -> str:
+    """The case text with every relative ``file = "..."`` (mesh sources, includes) made absolute from
+    ``base``, so that the copy in a run directory reads the same meshes from anywhere."""
+    def absolute(m):
+        p = Path(m.group(2))
+        return m.group(1) + json.dumps(str(p if p.is_absolute() else (base / p).resolve()))
+    return re.sub(r'((?:"file"|\bfile)\s*=\s*)"([^"]*)"', absolute, text)
+
+
 def cmd_run(args) -> int:
     from fesnow.build import check_step_budget, load_case
     from fesnow.run.stages import RunInterrupted, StageRunner
@@ -110,6 +119,7 @@ def cmd_run(args) -> int:
             if case.data.get("_extends") else None
         if base is not None:  # the copy in DIR (for --resume) names its base case by its absolute path
             text = re.sub(r'(?m)^extends\s*=\s*"[^"]*"', lambda _m: f'extends = {json.dumps(str(base))}', text)
+        text = _absolute_files(text, Path(case_path).parent)  # and its mesh files too
         atomic_write_text(out / "case.toml", text)
     t0 = time.perf_counter()
     try:
