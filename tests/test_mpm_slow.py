@@ -82,13 +82,8 @@ def _wheel(tmp_path, mpm: bool, h: float) -> dict:
     import test_traction_physics as tp
     from fesnow.build import validate_case
     from fesnow.io.history import read_history
-    raw = {}
-    real = tp.validate_case
-    tp.validate_case = lambda r: raw.update(r) or r
-    try:
-        tp._case(tmp_path, cleats=False, slip=None)
-    finally:
-        tp.validate_case = real
+    tmp_path.mkdir(parents=True, exist_ok=True)
+    raw = tp.raw_case(tmp_path, cleats=False, slip=None)
     if mpm:
         inc = raw["mesh"]["include"]
         raw["mesh"] = {"generator": "box", "size_m": [0.55, tp.WIDTH, 0.06], "origin_m": [-0.275, -tp.WIDTH / 2, -0.06],

@@ -55,7 +55,8 @@ def wheel_facets(n_seg: int = 72, cleat_every: int = 6, height: float = CLEAT_H,
     return X, quads
 
 
-def _case(tmp_path, cleats: bool, slip: float | None, T: float = 0.22):
+def raw_case(tmp_path, cleats: bool, slip: float | None, T: float = 0.22) -> dict:
+    """The case dictionary (not yet validated): the wheel's facets written to tmp_path/wheel.inp."""
     X, q = wheel_facets(cleat_every=6 if cleats else 0)
     z0 = R + (CLEAT_H if cleats else 0.0) + 0.001  # the lowest point 1 mm above the snow
     X = X + np.array([0.0, 0.0, z0])
@@ -86,7 +87,11 @@ def _case(tmp_path, cleats: bool, slip: float | None, T: float = 0.22):
                    "output": {"history_points": 110, "field_frames": 1}}],
         "solver": {"energy_error_limit": 0.5},
     }
-    return validate_case(raw)
+    return raw
+
+
+def _case(tmp_path, cleats: bool, slip: float | None, T: float = 0.22):
+    return validate_case(raw_case(tmp_path, cleats, slip, T))
 
 
 def _roll(tmp_path, cleats, slip):
