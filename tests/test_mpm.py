@@ -203,7 +203,8 @@ def test_block_table_of_the_stud_on_material_point_snow(tmp_path):
     """``fesnow block`` on cases/stud_in_snow_mpm.toml (2 mm grid, 1.5 ms stages): the snow is the pairs'
     slave, so block.csv turns the pair's force into the force on the block: the snow pushes the patch up
     (Fz_N > 0) and the pin back against the drag (Fx_N < 0); the sinkage is measured from the seed mesh's
-    top (z = 0)."""
+    top (z = 0); the run's fields (hexahedra and vertices in one XDMF Mixed topology) read back with
+    meshio."""
     import tomllib
     from fesnow.cli import main
     from pathlib import Path
@@ -225,6 +226,15 @@ def test_block_table_of_the_stud_on_material_point_snow(tmp_path):
     assert pin["Fx_N"][late].mean() < 0.0
     assert patch["Fz_N"][late].mean() > 0.0
     assert 0.0 < patch["sinkage_m"].iloc[-1] < 0.004
+    # the fields of hexahedra and particles together (an XDMF Mixed topology) read back with meshio
+    import meshio
+    with meshio.xdmf.TimeSeriesReader(run / "stages" / "drag" / "fields.xdmf") as r:
+        _, cells = r.read_points_cells()
+        _, _, cell_data = r.read_data(r.num_steps - 1)
+    kinds = {c.type: len(c.data) for c in cells}
+    assert kinds.get("vertex") == StageRunner(load_case(run / "case.toml"), tmp_path / "x", progress=False
+                                              ).model.blocks[2].ne
+    assert "hexahedron" in kinds and "density" in cell_data
 
 
 def test_two_blocks_colliding_through_the_grid_conserve_momentum():

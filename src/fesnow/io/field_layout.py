@@ -69,8 +69,8 @@ def _mixed_topology(blocks) -> np.ndarray:
     for ct, conn, _ in blocks:
         npc, code, _ = CELL_TYPES[ct]
         ne = conn.shape[0]
-        if ct in ("line", "vertex"):  # XDMF: poly cells give their node count
-            head = np.column_stack([np.full(ne, code), np.full(ne, npc)])
+        if ct == "line":  # XDMF 3 Mixed: a polyline gives its node count, a polyvertex is its one node
+            head = np.column_stack([np.full(ne, code), np.full(ne, 2)])
         else:
             head = np.full((ne, 1), code)
         parts.append(np.hstack([head, conn]).ravel())

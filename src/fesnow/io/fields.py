@@ -139,7 +139,7 @@ class FieldWriter:
         self.n_cells = int(self.block_offsets[-1])
         # length of the XDMF Mixed topology array (Polyline cells carry a node count)
         self._topology_len = sum(
-            conn.shape[0] * (conn.shape[1] + (2 if ct in ("line", "vertex") else 1)) for ct, conn, _ in self.blocks
+            conn.shape[0] * (conn.shape[1] + (2 if ct == "line" else 1)) for ct, conn, _ in self.blocks
         )
         self.frames: list[_Frame] = []
         self._closed = False
