@@ -275,3 +275,25 @@ def test_two_blocks_colliding_through_the_grid_conserve_momentum():
     assert moved > 0.33
     assert s.state.energy.balance_error() < 1e-5
     assert blk.history_channels(s)["M_snow"] == pytest.approx(200.0 * 2 * 0.004 ** 3, rel=1e-12)
+
+
+def test_a_particle_leaving_its_grid_stops_the_run_with_a_message():
+    """Material points thrown up at 50 m/s in a grid with 2 mm margins: the step that takes a
+    stencil off the grid stops with a SolverError naming the part and the particle (the run keeps its
+    last good state, tests/test_last_good_state.py)."""
+    from fesnow.explicit.solver import Solver, SolverError
+    from fesnow.model import Model
+    law = get_law("linear_elastic")
+    p = law.resolve({"density": 200.0, "E": 1e6, "nu": 0.3})
+    X, conn, _, _ = box_mesh((0.002, 0.002, 0.002), (2, 2, 2))
+    grid = make_grid(np.zeros(3), np.full(3, 0.002), 0.001, {}, 0.002)  # free faces, 2 mm margins
+    xp, V0 = seed_hexahedra(X, conn, grid.h, 2)
+    blk = ParticleBlock("snow", "snow", np.arange(len(xp))[:, None], law, p, law.pack(p), V0, grid)
+    model = Model(xp, [blk], {})
+    model.prepare()
+    s = Solver(model)
+    s.state.v[:, 2] = 50.0
+    with pytest.raises(SolverError, match=r"material point outside its grid .* part 'snow'"):
+        for _ in range(2000):
+            s.step()
+    assert 0.002 / 50.0 < s.state.t < 0.005 / 50.0  # the top particle (1.75 mm) flies the 2 mm margin and 1.5 cells
