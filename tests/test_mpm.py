@@ -4,7 +4,6 @@ resume independence, the particle output, and bad input."""
 from __future__ import annotations
 
 import copy
-import json
 import subprocess
 import sys
 
@@ -106,12 +105,9 @@ def test_confined_compression_follows_the_single_point_cap(tmp_path):
     print(f"MPM column vs single point: largest deviation {err.max():.2%} over {sel.sum()} rows "
           f"(log strain 0.05..0.5)")
     assert sel.sum() >= 20 and err.max() < 0.02
-    info = json.loads((run / "run.json").read_text())
-    st = info["stages"][0] if "stages" in info else None
     d = pd.read_csv(run / "stages" / "press" / "history.csv")
     assert d["energy_error"].abs().max() < 1e-6
     assert d["E_visc"].iloc[-1] < 0.02 * d["W_ext"].iloc[-1]
-    del st
 
 
 def test_particle_level_contact_fails_the_same_check(tmp_path, monkeypatch):
@@ -297,3 +293,17 @@ def test_a_particle_leaving_its_grid_stops_the_run_with_a_message():
         for _ in range(2000):
             s.step()
     assert 0.002 / 50.0 < s.state.t < 0.005 / 50.0  # the top particle (1.75 mm) flies the 2 mm margin and 1.5 cells
+
+
+def test_geostatic_start_of_particles_measures_depth_from_the_seed_mesh_top(tmp_path):
+    """A bed of particles whose seed mesh's top is z = 0: the geostatic stress of each particle is
+    -rho g (0 - z_p) vertically (not from the top particle, a quarter cell lower), k0 sideways."""
+    c = column_case()
+    c["mesh"]["origin_m"] = [0.0, 0.0, -H]
+    c["initial_stress"] = [{"part": "snow", "type": "geostatic", "k0": 0.5}]
+    r = StageRunner(load_case(write_case(tmp_path / "geo.toml", c)), tmp_path / "run", progress=False)
+    r.apply_initial_stress()
+    z = r.model.X[r.model.blocks[0].conn[:, 0], 2]
+    sig = r.solver.state.blocks[0]["sig"][:, 0]
+    assert np.allclose(sig[:, 2], -200.0 * 9.81 * (0.0 - z), rtol=1e-9)
+    assert np.allclose(sig[:, 0], 0.5 * sig[:, 2], rtol=1e-9)

@@ -32,11 +32,15 @@ def hex_block_solver(n_elements: int, law_name: str = "neo_hookean", params=None
     model.prepare()
     solver = Solver(model)
     solver.set_drive(bcs=[(sets["zmin"], 2, "fixed", 0.0, 0)])
-    # a smooth compressive velocity so that every element deforms (and the cap law stays plastic)
+    compressive_field(solver, X)  # every element deforms
+    return solver
+
+
+def compressive_field(solver, X):
+    """A smooth compressive velocity on the nodes at X (points stay plastic in the cap law)."""
     zr = X[:, 2] / max(X[:, 2].max(), 1e-12)
     solver.state.v[:, 2] = -0.5 * zr
     solver.state.v[:, 0] = 0.05 * np.sin(7.0 * X[:, 1] / max(X[:, 1].max(), 1e-12))
-    return solver
 
 
 def time_steps(solver, steps: int, repeats: int) -> dict:

@@ -9,7 +9,7 @@ import numpy as np
 
 def particle_block_solver(n_particles: int):
     """A solver on about n_particles material points (2 x 2 x 2 per 5 mm cell) of the thesis snow."""
-    from fesnow.bench import _cube_divisions
+    from fesnow.bench import _cube_divisions, compressive_field
     from fesnow.explicit.solver import Solver
     from fesnow.materials.registry import get_law
     from fesnow.meshing.box import box_mesh
@@ -28,9 +28,7 @@ def particle_block_solver(n_particles: int):
     model = Model(xp, [blk], {})
     model.prepare()
     solver = Solver(model)
-    zr = xp[:, 2] / max(xp[:, 2].max(), 1e-12)
-    solver.state.v[:, 2] = -0.5 * zr
-    solver.state.v[:, 0] = 0.05 * np.sin(7.0 * xp[:, 1] / max(xp[:, 1].max(), 1e-12))
+    compressive_field(solver, xp)
     return solver
 
 

@@ -25,8 +25,7 @@ def build_particle_part(i: int, p: dict, law, params, X: np.ndarray, conn: np.nd
     margin = mp.get("margin_m")
     if margin is None:
         margin = max(0.5 * float(size.max()), 4.0 * mp["cell_m"])
-    walls = {f: k for f, k in mp["walls"].items()}
-    grid = make_grid(lo, hi, mp["cell_m"], walls, margin)
+    grid = make_grid(lo, hi, mp["cell_m"], mp["walls"], margin)
     n_cells = grid.n_nodes
     if n_cells > 2e8:
         raise CaseError(f"{where}.mpm.cell_m = {mp['cell_m']!r}: the grid would have {n_cells:.3g} nodes "

@@ -118,8 +118,8 @@ class ParticleBlock:
         if not mk.any_external(self.pnodes, s.fext):
             return
         out = self.out
-        mk.p2g_external(self.pnodes, s.fext, self.dims, self.lo, self.hi, self.base, self.w, self.start, self.order,
-                        self.walls, self.gm, self.ga)
+        mk.p2g_external(self.pnodes, s.fext, self.dims, self.base, self.w, self.start, self.order, self.walls, self.gm,
+                        self.ga)
         mk.g2p_external(solver.model.X, s.u, s.v, self.pnodes, bs["alive"], self.mp, s.fext,
                         self.origin, self.h, self.dims, self.base, self.w, self.ga, s.dt_prev, bs["C"][1 - s.buf],
                         bs["fe"], s.fint, out)

@@ -386,7 +386,7 @@ def empty_grid(n_nodes: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 @njit(parallel=True, cache=True)
-def p2g_external(nodes, fext, dims, lo, hi, base, w, start, order, wall, gm, ga):
+def p2g_external(nodes, fext, dims, base, w, start, order, wall, gm, ga):
     """Grid accelerations of the particles' external forces (contact, point loads):
     a_i = sum_p w_ip f_ext,p / m_i, with the wall conditions (step 6)."""
     ny = dims[1]
@@ -398,7 +398,7 @@ def p2g_external(nodes, fext, dims, lo, hi, base, w, start, order, wall, gm, ga)
                 f0 = 0.0
                 f1 = 0.0
                 f2 = 0.0
-                if gm[g] > 0.0 and lo[0] <= i <= hi[0] and lo[1] <= j <= hi[1] and lo[2] <= k <= hi[2]:
+                if gm[g] > 0.0:  # (a node with mass lies in the particles' stencil box)
                     for bi in range(max(i - 2, 0), i + 1):
                         for bj in range(max(j - 2, 0), j + 1):
                             for bk in range(max(k - 2, 0), k + 1):

@@ -207,7 +207,10 @@ class StageRunner:
             bi = names.index(ist["part"])
             b, bs = self.model.blocks[bi], self.solver.state.blocks[bi]
             zc = self.model.X[b.conn][:, :, 2].mean(axis=1)
-            top = ist.get("surface_z_m", getattr(b, "top_z", None) or float(self.model.X[b.conn][:, :, 2].max()))
+            top = getattr(b, "top_z", None)  # a particle block: its seed mesh's top (particles sit below it)
+            if top is None:
+                top = float(self.model.X[b.conn][:, :, 2].max())
+            top = ist.get("surface_z_m", top)
             nu = float(b.params.get("nu", 0.3))
             k0 = ist.get("k0", nu / (1.0 - nu))
             sig = geostatic_stress(zc, top, b.props[0], ist["gravity_mps2"], k0)
