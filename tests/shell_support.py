@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from fesnow.elements import rebar as rb
-from fesnow.elements.shell4 import ShellBlock, ShellSection, set_rotation_bcs
+from fesnow.elements.shell4 import ShellBlock, ShellSection
 from fesnow.explicit import amplitudes as amp
 from fesnow.explicit.solver import Solver
 from fesnow.materials.registry import get_law
@@ -31,10 +31,10 @@ def drive(solver: Solver, *, fixed=(), rot_fixed=(), loads=(), pressures=(), alp
           bcs=()):
     """fixed / rot_fixed: [(nodes, dofs)]; loads: [(nodes, dof, value per node)]; pressures: [(faces, p)]."""
     b = [(n, d, "fixed", 0.0, 0) for n, ds in fixed for d in ds] + list(bcs)
-    solver.set_drive(bcs=b, loads=[(n, d, v, 0) for n, d, v in loads],
+    rot = [(n, d, "fixed", 0.0, 0) for n, ds in rot_fixed for d in ds]
+    solver.set_drive(bcs=b, rotation_bcs=rot, loads=[(n, d, v, 0) for n, d, v in loads],
                      pressures=[(f, p, 0) for f, p in pressures], amplitudes=amplitudes or [amp.UNIT],
                      alpha=alpha)
-    set_rotation_bcs(solver, [(n, d, "fixed", 0.0, 0) for n, ds in rot_fixed for d in ds])
 
 
 def relax(solver: Solver, omega1: float, periods: float = 3.0, max_steps: int = 200_000) -> int:

@@ -459,7 +459,7 @@ def test_hertz_full():
 
 def test_contact_surfaces_follow_erosion():
     """A block resting on a base with gravity; the base's top-centre element is eroded mid-run (as the
-    erosion monitor does: alive = 0, its force zero, an eroded-element count). At the next step the
+    erosion monitor does: alive = 0, its force zero, its notice to the pairs). At the next step the
     master surface is rebuilt (one face gone, five exposed: the count changes by +4), the block's
     friction state is kept, the block's node over the hole is released (the eroded element's old top
     face no longer holds it: the block bridges the hole) and no node sinks more than 5 % of an element
@@ -470,14 +470,6 @@ def test_contact_surfaces_follow_erosion():
     sol.set_drive(bcs=[(lo["zmin"], d, "fixed", 0, 0) for d in range(3)], gravity=[0, 0, -200.0],
                   amplitudes=[amp.UNIT])
 
-    class Monitor:  # the erosion module's interface: a count of eroded elements
-        eroded_count = 0
-
-        def after_step(self, solver):
-            pass
-
-    mon = Monitor()
-    sol.monitors.append(mon)
     pair = NodeFacePair("up_lo", block_surface(model, 1), block_surface(model, 0), options(0.3, rule="soft",
                         soft_scale=0.5), slave_nodes=up["zmin"])
     inter = Interactions([], [pair], [])
@@ -493,7 +485,9 @@ def test_contact_surfaces_follow_erosion():
     bs["alive"][e] = 0
     bs["fe"][e] = 0.0
     bs["dte"][e] = np.inf
-    mon.eroded_count = 1
+    sol.step()
+    assert pair.master.nf == nf0  # no notice, no rebuild (negative control)
+    pair.elements_eroded(1)  # as Erosion.erode tells its listeners
     sol.step()
     assert pair.master.nf == nf0 + 4
     assert np.abs(ft_before).max() > 0 and pair.slaves.size == up["zmin"].size

@@ -8,12 +8,13 @@ import pytest
 
 from conftest import block_case, write_case
 from fesnow.build import load_case
+from fesnow.explicit.protocol import ForceTerm
 from fesnow.explicit.solver import SolverError
 from fesnow.run.stages import StageRunner
 from fesnow.io.checkpoint import load_checkpoint
 
 
-class _Probe:
+class _Probe(ForceTerm):
     """A force term that records the rigid body's state array after step ``keep`` and puts a NaN into
     the external force of a free node at step ``nan_at``."""
 
@@ -44,7 +45,7 @@ def test_nan_run_saves_the_extras_of_the_good_step(tmp_path, one_thread):
     lid = runner.interactions.body("lid")
     free = int(np.nonzero(runner.solver.model.X[:, 2] < 0.015)[0][-1])  # below the lid, above the base
     probe = _Probe(lid, keep=200, nan_at=250, node=free)
-    runner.solver.force_terms.append(probe)
+    runner.solver.attach(force_terms=[probe])
     with pytest.raises(SolverError):
         runner.run()
     arrays, meta = load_checkpoint(tmp_path / "run" / "last_good_state.h5", flat=True)

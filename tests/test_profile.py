@@ -113,13 +113,13 @@ def test_no_wrapper_without_profile_nor_after_it(tmp_path):
     case = load_case(short_tread_block(tmp_path))
     plain = StageRunner(case, tmp_path / "plain", progress=False)
     seen = []
-    plain.solver.monitors.append(type("Spy", (), {"after_step": lambda self, solver: seen.append(_wrapped(plain))})())
+    plain.solver.attach(monitors=[type("Spy", (), {"after_step": lambda self, solver: seen.append(_wrapped(plain))})()])
     with pytest.raises(RunInterrupted):
         plain.run(stop_after_steps=3)
     assert seen == [[], [], []]
     prof = StageRunner(case, tmp_path / "prof", progress=False, profile=True)
     spied = []
-    prof.solver.monitors.append(type("Spy", (), {"after_step": lambda self, solver: spied.append(_wrapped(prof))})())
+    prof.solver.attach(monitors=[type("Spy", (), {"after_step": lambda self, solver: spied.append(_wrapped(prof))})()])
     with pytest.raises(RunInterrupted):
         prof.run(stop_after_steps=3)
     assert len(spied) == 3 and ("Solver", "step") in spied[0] and ("ElementBlock", "compute") in spied[0]

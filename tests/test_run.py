@@ -17,6 +17,7 @@ import pytest
 
 from fesnow.build import load_case
 from fesnow.cli import main
+from fesnow.explicit.protocol import Constraint, ForceTerm
 from fesnow.explicit.solver import Solver, SolverError
 from fesnow.run.stages import RunInterrupted, StageRunner
 from fesnow.io.checkpoint import load_checkpoint
@@ -293,7 +294,7 @@ def test_inverted_element_stops_with_exit_3_and_keeps_last_good_state(tmp_path, 
           f"{meta['state']['step']}")
 
 
-class _NaNAt:
+class _NaNAt(ForceTerm):
     """A force term that puts a NaN into the external force of one node at one step."""
 
     def __init__(self, step, node=-1):
@@ -314,7 +315,7 @@ def test_nan_stops_the_run_naming_element_part_and_time(tmp_path):
     case["stage"][0]["duration_s"] = 0.02
     path = write_case(tmp_path / "case.toml", case)
     runner = StageRunner(load_case(path), tmp_path / "run", progress=False)
-    runner.solver.force_terms.append(_NaNAt(250))  # the last node: a free top corner
+    runner.solver.attach(force_terms=[_NaNAt(250)])  # the last node: a free top corner
     with pytest.raises(SolverError) as ei:
         runner.run()
     msg = str(ei.value)
@@ -333,7 +334,7 @@ def test_nan_on_a_prescribed_dof_stops_the_run(tmp_path):
     case["stage"][0]["duration_s"] = 0.02
     path = write_case(tmp_path / "case.toml", case)
     runner = StageRunner(load_case(path), tmp_path / "run", progress=False)
-    runner.solver.force_terms.append(_NaNAt(250, node=0))  # node 0: a bottom corner, fixed
+    runner.solver.attach(force_terms=[_NaNAt(250, node=0)])  # node 0: a bottom corner, fixed
     with pytest.raises(SolverError) as ei:
         runner.run()
     msg = str(ei.value)
@@ -350,7 +351,7 @@ def test_nan_velocity_in_the_solver_is_reported_as_nan():
         s.step()
 
 
-class _AntiDamping:
+class _AntiDamping(Constraint):
     """A faulty constraint that pumps kinetic energy into the free dofs from step ``start`` on (velocity
     x 1.02 per step) without booking any work: the energy runs away while the strains stay small."""
 
@@ -359,7 +360,7 @@ class _AntiDamping:
 
     def apply(self, solver, dt):
         if solver.state.step >= self.start:
-            free = solver.bc_map < 0
+            free = solver.drive.u.map < 0
             solver.state.v[free] *= 1.02
 
 
@@ -368,7 +369,7 @@ def test_runaway_energy_stops_the_run(tmp_path):
     exceeds solver.energy_error_limit = 5 %), naming time and stage, with the last good state kept."""
     path = write_case(tmp_path / "case.toml", long_case())
     runner = StageRunner(load_case(path), tmp_path / "run", progress=False)
-    runner.solver.constraints.append(_AntiDamping(start=250))
+    runner.solver.attach(constraints=[_AntiDamping(start=250)])
     with pytest.raises(SolverError) as ei:
         runner.run()
     msg = str(ei.value)

@@ -14,9 +14,10 @@ from fesnow.elements import hex8_geometry as hexg
 from fesnow.elements import hex8_kernels as hk
 from fesnow.elements.hex8_kernels import OUT_WIDTH
 from fesnow.elements.hourglass import Hourglass
-from fesnow.elements.protocol import check_block
+from fesnow.elements.protocol import ExtraDofs, check_block
 from fesnow.materials.base import WORK_SIZE, Law
 from fesnow.names import FORMULATIONS, HOURGLASS_KINDS  # noqa: F401
+from fesnow.protocols import implements
 
 
 def von_mises(s: np.ndarray) -> np.ndarray:
@@ -208,6 +209,8 @@ class Model:
     #: rigid facets (R3D4/R3D3 as quads with the last node repeated) by name; their nodes belong to no
     #: element, carry no mass and are always driven by a rigid body (fesnow.rigid)
     facets: dict[str, np.ndarray] = field(default_factory=dict)
+    #: the shells' rotational nodes (``elements.shell4.RotationalNodes``), set by ``prepare``; None without shells
+    rotations: object = None
 
     @property
     def nn(self) -> int:
@@ -217,9 +220,9 @@ class Model:
         for b in self.blocks:
             check_block(b)  # the element interface (fesnow.elements.protocol)
             b.prepare(self.X)
-        for b in self.blocks:  # blocks with state shared across blocks (the shells' rotational nodes)
-            if hasattr(b, "link"):
-                b.link(self)
+        for b in self.blocks:  # blocks with dofs of their own share one registry (the shells' rotations)
+            if implements(b, ExtraDofs):
+                self.rotations = b.link(self)
         used = np.zeros(self.nn, bool)
         for b in self.blocks:
             used[b.conn.reshape(-1)] = True

@@ -1,7 +1,7 @@
 """``fesnow bench mpm``: whole explicit steps of a block of material points of the thesis snow (cap law)
 in a slip-walled box, compacted by a velocity field that keeps most points plastic; figures per
 particle-step and, measured in the same process, the cap hexahedron's per element-cycle on a mesh of the
-same number of points for the ratio the issue aims at (at most 2)."""
+same number of points, for the ratio of docs/verification.md (aim: at most 2)."""
 from __future__ import annotations
 
 import numpy as np

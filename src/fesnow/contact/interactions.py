@@ -24,10 +24,8 @@ class Interactions:
         raise KeyError(name)
 
     def attach(self, solver) -> None:
-        others = [t for t in solver.force_terms if not _mine(t)]
-        solver.force_terms = others + self.pairs + self.ties
-        others = [c for c in solver.constraints if not _mine(c)]
-        solver.constraints = others + self.bodies + self.ties
+        """The pairs and ties as force terms, the bodies and ties as constraints (module docstring)."""
+        solver.attach(force_terms=self.pairs + self.ties, constraints=self.bodies + self.ties)
         solver.interactions = self
 
     def stage_setup(self, solver, drives: dict | None = None, initial: dict | None = None) -> None:
@@ -107,7 +105,3 @@ class Interactions:
         for p in self.pairs:
             p.restore(solver.model.X, solver.state.u)
 
-
-def _mine(obj) -> bool:
-    mod = type(obj).__module__
-    return mod.startswith("fesnow.contact") or mod.startswith("fesnow.rigid")

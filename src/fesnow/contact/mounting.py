@@ -54,6 +54,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from fesnow.explicit.protocol import ForceTerm
 from fesnow.linalg3 import rotate_rodrigues
 from fesnow.rigid.group_kernels import G_KE, G_WOTH
 
@@ -313,7 +314,7 @@ def mount_forces(hptr, hcol, X, u, v, dt_prev, dt, update, bst, c0, Kt, Kr, Ct, 
 
 
 # --- the force term -------------------------------------------------------------------------------
-class Mounting:
+class Mounting(ForceTerm):
     """The connectors of one RigidGroup (module docstring): a solver force term (``add_forces``,
     ``take_fext_work``, ``energy``), registered by the group's ``set_drive``."""
 

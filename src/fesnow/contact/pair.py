@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from fesnow.explicit.protocol import ForceTerm
 from fesnow.model import n_chunks
 
 from . import kernels as ck
@@ -72,7 +73,7 @@ class PairOptions:
         return np.asarray(self.friction_params, float)
 
 
-class _PairBase:
+class _PairBase(ForceTerm):
     kind = "pair"
 
     def __init__(self, name: str, slave: Surface, opts: PairOptions, slave_nodes: np.ndarray | None = None):
@@ -90,6 +91,7 @@ class _PairBase:
         self.gap = np.full(ns, 1e300)
         self.status = np.zeros(ns)
         self.acc = np.zeros(NACC)
+        self._surfaces_stale = False  # set by elements_eroded
         self.out = np.zeros((n_chunks(ns), ck.OUT_W))
         self.last = np.zeros(ck.OUT_W)  # this step's chunk sums
 
@@ -167,13 +169,16 @@ class _PairBase:
         self._resize_slave_state(pos, has)
         return True
 
+    def elements_eroded(self, n: int) -> None:
+        """Erosion's notice (``explicit.erosion.Erosion.listeners``): n elements left the mesh; the
+        surfaces are rebuilt at the pair's next force evaluation."""
+        self.acc[A_ERODED] += n
+        self._surfaces_stale = True
+
     def erosion_tick(self, solver) -> None:
-        """Each step: when an erosion monitor of the solver counts new eroded elements, rebuild."""
-        c = 0
-        for m in getattr(solver, "monitors", ()):
-            c += int(getattr(m, "eroded_count", 0))
-        if c != self.acc[A_ERODED]:
-            self.acc[A_ERODED] = c
+        """Before the forces: rebuild the surfaces after an erosion notice."""
+        if self._surfaces_stale:
+            self._surfaces_stale = False
             self.update_surfaces(solver)
 
     def _close_step_work(self, solver) -> None:  # pairs whose last-step work needs the old arrays
@@ -395,7 +400,7 @@ class NodeFacePair(_PairBase):
             self.rebuild(X, s.u)
         self._params_for_step(solver, dt)
         nf.node_face_contact(self.slaves, self.s_avec, self.s_nptr, self.s_nidx, self.s_fnorm, self.s_fkel, self.s_h,
-                             self.s_off, self.faces, self.f_kel, self.f_depth, self.f_off, self.f_flag, self.cptr, self.cand, X, s.u, s.v, solver.mass, solver.bc_map, self.par,
+                             self.s_off, self.faces, self.f_kel, self.f_depth, self.f_off, self.f_flag, self.cptr, self.cand, X, s.u, s.v, solver.mass, solver.drive.u.map, self.par,
                              self.opts.friction_law, self.fp, self.ft, self.slip, self.kfz, self.xi_last, self.face_last,
                              self.fs, self.mface, self.mN, self.wn, self.wv, self.wc, b, self.fn, self.gap,
                              self.status, self.area, self.u_build_s, self.xs, self.out)
@@ -463,7 +468,7 @@ class NodeShapePair(_PairBase):
         kind = self.body.shape_params(self.shape_index, self.sp)
         b = int(self.acc[A_BUF])
         nsh.node_shape_contact(self.slaves, self.s_avec, self.s_nptr, self.s_nidx, self.s_fnorm, self.s_fkel, self.s_h, self.s_off, kind, self.sp, self.body.x,
-                              self.body.V, self.body.W, solver.model.X, s.u, s.v, solver.mass, solver.bc_map,
+                              self.body.V, self.body.W, solver.model.X, s.u, s.v, solver.mass, solver.drive.u.map,
                               self.par, self.opts.friction_law, self.fp, self.ft, self.slip, self.kfz, self.fs, self.rc, b,
                               self.fn, self.gap, self.status, self.area, self.out)
         nsh.scatter_slaves(self.slaves, self.fs, b, s.fext)

@@ -54,6 +54,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from fesnow.explicit.protocol import Constraint, ForceTerm
+
 from .tie_rotation import _gather_slave_moments, _rot_forces, _rot_velocities, _zero_inertia
 
 
@@ -99,12 +101,8 @@ def _slave_velocities(slaves, ptr, col, w, idx, mass, u, v, fext, fint, g, bc_ma
             bc_vel[idx[k, d]] = (t - u[s, d]) / dt
 
 
-#: a non-empty, stable rotational-BC list (no entries) for a solver without rotational BCs: the shell
-#: registry keys its BC table on the list's identity, and an empty list would be replaced each step
-_NO_ROTATION_BCS = [(np.zeros(0, np.int64), 0, "fixed", 0.0, 0)]
 
-
-class Tie:
+class Tie(ForceTerm, Constraint):
     """A tie between slave nodes and master nodes with CSR weights; a force term (the force transfer,
     after the contact terms) and a constraint (the slave velocities, after the rigid bodies)."""
 
@@ -141,7 +139,6 @@ class Tie:
         self.Jinv = np.zeros((nr, 3, 3))
         self.xc = np.zeros((nr, 3))
         self.ridx = np.zeros((nr, 3), np.int64)
-        self._rkey = None
 
     @property
     def n_rot(self) -> int:
@@ -150,7 +147,7 @@ class Tie:
     def _rot_setup(self, solver) -> None:
         """The shell registry, the slaves' registry indices and their element corners per shell block."""
         model = solver.model
-        reg = next((b.registry for b in model.blocks if getattr(b, "registry", None) is not None), None)
+        reg = model.rotations
         if reg is None:
             raise ValueError(f"tie {self.name!r}: rotations need shell elements in the model")
         self._reg = reg
@@ -200,27 +197,6 @@ class Tie:
         self.rotary_mass = float(dm.sum())
         _zero_inertia(self._reg.inertia, self._rreg)
 
-    def _install_rotation_bcs(self, solver) -> None:
-        """Make the slaves' rotations prescribed dofs of the shell registry (appended entries of its
-        ``bc_vel``, which its own BC fill leaves alone); again whenever the registry rebuilt its table."""
-        reg = self._reg
-        if not getattr(solver, "rotation_bcs", None):
-            solver.rotation_bcs = _NO_ROTATION_BCS
-        reg.refresh_bcs(solver)
-        if self._rkey is reg._bc_key:
-            return
-        taken = reg.bc_map[self._rreg] >= 0
-        if taken.any():
-            k = int(np.nonzero(taken.any(axis=1))[0][0])
-            raise ValueError(f"tie {self.name!r}: shell node {int(self.rslaves[k])} has a rotational boundary "
-                             "condition or another rotational tie, but its rotation follows the tie's master "
-                             "(drop the condition, or set rotations = false)")
-        n0 = reg.bc_vel.size
-        self.ridx[:] = (n0 + np.arange(3 * self.n_rot)).reshape(-1, 3)
-        reg.bc_map[self._rreg] = self.ridx
-        reg.bc_vel = np.concatenate([reg.bc_vel, np.zeros(3 * self.n_rot)])
-        self._rkey = reg._bc_key
-
     @property
     def n_tied(self) -> int:
         return len(self.slaves)
@@ -243,7 +219,6 @@ class Tie:
     def set_drive(self, solver) -> None:
         if self.n_tied == 0:
             return
-        from fesnow.rigid.body import reserve_bc
         if self.n_rot and self._reg is None:
             self._rot_setup(solver)
         if self._mass_ref is not solver.mass or solver.mass[self.slaves].any():
@@ -255,10 +230,9 @@ class Tie:
             np.add.at(wu, rows, self.w[:, None] * u[self.col])
             self.u0[:] = u[self.slaves] - wu
             self.made[0] = 1.0
-        self.idx = reserve_bc(solver, self.slaves, f"tie {self.name!r}")
-        if self.n_rot:
-            self._rkey = None
-            self._install_rotation_bcs(solver)
+        self.idx = solver.drive.reserve_translations(self.slaves, f"tie {self.name!r}")
+        if self.n_rot:  # the slaves' rotations follow the master patch's spin
+            self.ridx[:] = solver.drive.reserve_rotations(self._rreg, f"tie {self.name!r}")
 
     def add_forces(self, solver, dt: float) -> None:
         if self.n_tied == 0:
@@ -280,15 +254,13 @@ class Tie:
     def apply(self, solver, dt: float) -> None:
         if self.n_tied == 0 or dt <= 0:
             return
-        s = solver.state
-        restart = bool(getattr(s, "kd_restart", False) and solver.kinetic_damping)
+        s, d = solver.state, solver.drive
+        restart = bool(s.kd_restart and d.kinetic_damping)
         _slave_velocities(self.slaves, self.ptr, self.col, self.w, self.idx, solver.mass, s.u, s.v, s.fext, s.fint,
-                          solver.g_now, solver.bc_map, solver.bc_vel, solver.alpha, s.dt_prev, dt, restart, self.u0)
+                          d.g_now, d.u.map, d.u.vel, d.alpha, s.dt_prev, dt, restart, self.u0)
         if self.n_rot:
-            self._install_rotation_bcs(solver)
             _rot_velocities(self.pptr, self.pcol, self.Jinv, self.xc, solver.model.X, s.u, s.v, solver.mass, s.fext,
-                            s.fint, solver.g_now, solver.bc_map, solver.bc_vel, solver.alpha, s.dt_prev, dt, restart,
-                            self.ridx, self._reg.bc_vel)
+                            s.fint, d.g_now, d.u.map, d.u.vel, d.alpha, s.dt_prev, dt, restart, self.ridx, d.rot.vel)
 
     def energy(self) -> float:
         return 0.0

@@ -14,6 +14,8 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
+from fesnow.protocols import methods
+
 
 @runtime_checkable
 class ElementBlockLike(Protocol):
@@ -60,9 +62,12 @@ class ElementBlockLike(Protocol):
 
 @runtime_checkable
 class ExtraDofs(Protocol):
-    """Optional: a block with degrees of freedom of its own (the shells' nodal rotations). The solver
-    calls these after the translations' central difference, for the kinetic energy and at a
-    kinetic-damping restart."""
+    """Optional: a block with degrees of freedom of its own (the shells' nodal rotations). ``Model.prepare``
+    calls ``link`` once every block is prepared: the blocks of a model share one registry of those dofs
+    (``Model.rotations``; its prescribed dofs are the stage drive's ``rot``). The solver calls the others
+    after the translations' central difference, for the kinetic energy and at a kinetic-damping restart."""
+
+    def link(self, model): ...
 
     def update_extra_dofs(self, solver, bs: dict, dt: float) -> None: ...
 
@@ -71,13 +76,20 @@ class ExtraDofs(Protocol):
     def zero_extra_velocity(self, solver, bs: dict) -> float: ...
 
 
+class ExternalThroughGrid(Protocol):
+    """Optional: a block whose nodes receive their external forces through a background grid (material
+    points, docs/mpm.md). The solver calls it after the force terms, before the constraints."""
+
+    def distribute_external(self, solver, bs: dict, dt: float) -> None: ...
+
+
 def check_block(block) -> None:
     """Raise TypeError naming what ``block`` lacks of :class:`ElementBlockLike` (and, if it has any of
     the hooks, of :class:`ExtraDofs`)."""
     missing = [k for k in ("name", "part", "formulation", "conn", "law", "props", "cell_type", "nodes_per_element",
                            "ne", "nip", "prepare", "element_mass", "add_mass", "compute", "cell_fields",
                            "state_nbytes", "state_arrays") if not hasattr(block, k)]
-    hooks = ("update_extra_dofs", "extra_kinetic_energy", "zero_extra_velocity")
+    hooks = methods(ExtraDofs)
     if any(hasattr(block, h) for h in hooks):
         missing += [h for h in hooks if not hasattr(block, h)]
     if missing:

@@ -20,10 +20,10 @@ Rotational inertia (LS-DYNA-style scaling, so the rotations never limit the time
 element of mass m_e gets I = (m_e/4) (max(h^2/12, A_e/8) + e^2), e the offset of the mid-surface from the
 nodes. With it the rotational frequencies stay below about a third of the membrane ones.
 
-Rotational boundary conditions: ``solver.rotation_bcs`` = [(nodes, dof 0|1|2, kind, value, amplitude
-index)] with the kinds of the translational BCs (fixed, velocity in rad/s, displacement = angle in rad
-about the global axis, small rotations); the stage driver fills it from ``bc`` entries with dof
-``rx``/``ry``/``rz``.
+Rotational boundary conditions are the stage drive's ``rot`` table (``explicit.drive.Drive``, rows of the
+registry): the kinds of the translational BCs (fixed, velocity in rad/s, displacement = angle in rad
+about the global axis, small rotations), from ``bc`` entries with dof ``rx``/``ry``/``rz``; a
+rotational tie reserves its slave nodes' rotations there.
 
 What the contact/tie code can use (see docs/shells.md): ``ShellBlock.nodes`` (the block's nodes, which
 are solver nodes: a shell node that is also a solid node is tied by sharing it), ``fibres(bs, X, u)``
@@ -42,7 +42,6 @@ from fesnow.elements import shell4_kernels as sk
 from fesnow.elements import shell4_rotation as sr
 from fesnow.elements.hex8_kernels import OUT_WIDTH
 from fesnow.elements.hourglass import Hourglass
-from fesnow.elements.scatter import fill_bc_velocity
 from fesnow.materials.base import WORK_SIZE, Law
 from fesnow.names import ROT_DOFS, SHELL_FORMULATIONS, SHELL_HOURGLASS_KINDS, SHELL_LAWS  # noqa: F401
 
@@ -116,12 +115,6 @@ class RotationalNodes:
         self.inertia = np.zeros(self.nr)
         self.mom = np.zeros((self.nr, 3))
         self.out = np.zeros((max(1, min(256, self.nr)), sr.ROT_OUT_WIDTH))
-        self.bc_map = np.full((self.nr, 3), -1, np.int32)
-        self.bc_scale = np.zeros(0)
-        self.bc_amp = np.zeros(0, np.int64)
-        self.bc_is_disp = np.zeros(0, bool)
-        self.bc_vel = np.zeros(0)
-        self._bc_key = None
         self._ms_key = None
         self._block_index = None
         self.ke = 0.0
@@ -152,42 +145,6 @@ class RotationalNodes:
         if self._block_index is None:
             self._block_index = [next(i for i, b in enumerate(model.blocks) if b is sb) for sb in self.blocks]
         return self._block_index
-
-    def refresh_bcs(self, solver) -> None:
-        bcs = getattr(solver, "rotation_bcs", None) or []
-        key = (id(bcs), len(bcs), id(solver.amplitudes))
-        if key == self._bc_key:
-            return
-        self.bc_map[:] = -1
-        scale, amp, disp = [], [], []
-        for nodes, dof, kind, value, a in bcs:
-            for k in self.index_of(nodes):
-                j = int(self.bc_map[k, dof])
-                if j < 0:
-                    j = len(scale)
-                    self.bc_map[k, dof] = j
-                    scale.append(0.0)
-                    amp.append(0)
-                    disp.append(False)
-                if kind == "fixed":
-                    scale[j], amp[j], disp[j] = 0.0, 0, False
-                else:
-                    scale[j], amp[j], disp[j] = float(value), int(a), kind == "displacement"
-        self.bc_scale = np.array(scale, np.float64)
-        self.bc_amp = np.array(amp, np.int64)
-        self.bc_is_disp = np.array(disp, bool)
-        self.bc_vel = np.zeros(len(scale))
-        self._bc_key = key
-
-
-def set_rotation_bcs(solver, bcs) -> None:
-    """Rotational BCs of the current drive: [(nodes, dof 0|1|2 or 'rx'|'ry'|'rz', kind, value, amp index)]."""
-    out = []
-    for nodes, dof, kind, value, a in bcs:
-        d = ROT_DOFS.index(dof) if dof in ROT_DOFS else dof
-        out.append((np.asarray(nodes, np.int64), int(d), kind, value, a))
-    solver.rotation_bcs = out
-
 
 def link_shell_blocks(model) -> RotationalNodes | None:
     """Build the model's rotational-node registry over all its shell blocks (idempotent)."""
@@ -433,9 +390,9 @@ class ShellBlock:
                     + 0.25 * kw * (self.gam0 ** 2 * (self.Xh0[:, :, :2] ** 2).sum(2)).sum(1)) / i_min)
         return np.ascontiguousarray(np.maximum(om_in, om_nr))
 
-    def link(self, model) -> None:
+    def link(self, model) -> "RotationalNodes":
         """Called by Model.prepare after every block is prepared: one rotational registry per model."""
-        link_shell_blocks(model)
+        return link_shell_blocks(model)
 
     # --- block interface --------------------------------------------------------------------------
     def element_mass(self) -> np.ndarray:
@@ -474,13 +431,10 @@ class ShellBlock:
             sk.gather_moments(b.rnodes, b.ptr, b.idx_e, b.idx_a, st.blocks[i]["me"], mom)
         if solver.mass_scaling is not None and reg._mass_key() != reg._ms_key:
             reg.compute_inertia()
-        reg.refresh_bcs(solver)
-        if reg.bc_scale.size:
-            fill_bc_velocity(reg.bc_scale, reg.bc_amp, reg.bc_is_disp, solver.amp_rate, solver.amp_mid,
-                             reg.bc_vel)
         own = st.blocks[idx[0]]
         reg.last_dt = dt
-        sr.rotation_update(reg.inertia, mom, own["omega"], own["quat"], reg.bc_map, reg.bc_vel, solver.alpha,
+        rot = solver.drive.rot  # prescribed rotations: BCs and rotational ties (filled before the constraints)
+        sr.rotation_update(reg.inertia, mom, own["omega"], own["quat"], rot.map, rot.vel, solver.drive.alpha,
                            st.dt_prev, dt, reg.out)
         for i in idx[1:]:
             np.copyto(st.blocks[i]["omega"], own["omega"])
@@ -507,7 +461,8 @@ class ShellBlock:
             return 0.0
         idx = reg.block_indices(solver.model)
         own = solver.state.blocks[idx[0]]
-        removed = sr.kinetic_reset(reg.inertia, reg.mom, own["omega"], own["quat"], reg.bc_map, reg.last_dt)
+        removed = sr.kinetic_reset(reg.inertia, reg.mom, own["omega"], own["quat"], solver.drive.rot.map,
+                                   reg.last_dt)
         for i in idx[1:]:
             np.copyto(solver.state.blocks[i]["omega"], own["omega"])
             np.copyto(solver.state.blocks[i]["quat"], own["quat"])

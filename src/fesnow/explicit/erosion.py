@@ -16,6 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from fesnow.explicit.protocol import Monitor
+
 
 @dataclass
 class ErosionRule:
@@ -26,7 +28,7 @@ class ErosionRule:
     interval_steps: int = 10
 
 
-class Erosion:
+class Erosion(Monitor):
     """A solver monitor checking its rules every ``interval_steps`` steps."""
 
     def __init__(self, rules: list[ErosionRule]):
@@ -36,6 +38,7 @@ class Erosion:
         self.eroded_count = 0
         self.inverted_count = 0  # of which eroded for an inverted corner
         self.enabled = True
+        self.listeners: list = []  # objects with elements_eroded(n), told after each erosion (contact pairs)
 
     def after_step(self, solver) -> None:
         if not self.enabled:
@@ -80,6 +83,8 @@ class Erosion:
         self.eroded_mass += float((b.props[0] * b.V0[ids]).sum())
         self.eroded_energy += float(bs["eint"][ids].sum())
         self.eroded_count += int(ids.size)
+        for listener in self.listeners:
+            listener.elements_eroded(int(ids.size))
 
     def state(self) -> dict:
         return {"eroded_mass_kg": self.eroded_mass, "eroded_energy_J": self.eroded_energy,

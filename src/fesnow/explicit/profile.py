@@ -19,7 +19,7 @@ from contextlib import contextmanager
 
 #: force terms and constraints by class: the label's kind (a component is "<kind> <name>")
 _KINDS = {"NodeFacePair": "contact", "NodeShapePair": "contact", "Tie": "tie", "Mounting": "mounting",
-          "RigidGroup": "rigid group", "Erosion": "erosion"}
+          "RigidGroup": "rigid group", "Erosion": "erosion", "WheelProgram": "wheel"}
 
 
 def component_label(obj, role: str = "") -> str:

@@ -12,10 +12,15 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from fesnow.elements import hex8_kernels as hk  # column names of the per-chunk output rows
+from fesnow.elements.protocol import ExternalThroughGrid, ExtraDofs
 from fesnow.explicit import node_kernels as nk
+from fesnow.explicit import protocol
+from fesnow.explicit.drive import Drive
+from fesnow.explicit.protocol import Constraint, ForceTerm, Monitor
 from fesnow.explicit.profile import component_label
 from fesnow.io.checkpoint import CheckpointError
 from fesnow.model import Model, n_chunks
+from fesnow.protocols import implements
 
 ENERGY_KEYS = ("E_kin", "E_int", "E_hg", "E_visc", "E_damp", "W_ext", "W_int")
 
@@ -138,7 +143,8 @@ class Solver:
         nn = model.nn
         self.mass = model.lumped_mass()
         self.node_out = np.zeros((n_chunks(nn), nk.NODE_OUT_WIDTH))
-        self.monitors: list = []  # objects with .after_step(solver), e.g. erosion; kept across stages
+        self.monitors: list = []  # Monitor (explicit.protocol), e.g. erosion; kept across stages
+        self.interactions = None  # contact.interactions.Interactions, set by its attach
         # element health: corner Jacobians of the hexahedra every ``corner_check_every`` steps (0: off)
         self.corner_check_every = 1
         self.stop_on_inverted = True  # False (solver.inverted_corners = "report"): count, do not stop
@@ -146,100 +152,43 @@ class Solver:
         self._corner = []  # (block index, checked-corner mask, per-chunk output rows)
         u0 = np.zeros((nn, 3))
         for bi, b in enumerate(model.blocks):
-            if getattr(b, "cell_type", "") == "hexahedron":
+            if b.cell_type == "hexahedron":
                 mask = np.zeros(b.ne, np.uint8)
                 hk.hex8_corner_mask(b.conn, model.X, u0, hk.CORNER_NB, 1e-8, mask)
                 self._corner.append((bi, mask, np.zeros((n_chunks(b.ne), hk.CC_WIDTH))))
+        # the blocks' optional step hooks (elements.protocol), resolved once
+        self._extra_dofs = [bi for bi, b in enumerate(model.blocks) if implements(b, ExtraDofs)]
+        self._through_grid = [bi for bi, b in enumerate(model.blocks) if implements(b, ExternalThroughGrid)]
         self.reset_element_health()
         self.clear_drive()
 
-    # --- the drive of a stage -----------------------------------------------------------------
+    # --- the drive of a stage and the attached objects -----------------------------------------
     def clear_drive(self) -> None:
-        nn = self.model.nn
-        self.bc_map = np.full((nn, 3), -1, np.int32)
-        self.bc_scale = np.zeros(0)
-        self.bc_amp = np.zeros(0, np.int64)
-        self.bc_is_disp = np.zeros(0, bool)
-        self.bc_vel = np.zeros(0)
-        self.amplitudes: list = []  # callables A(t_stage)
-        self.amp_now = np.zeros(1)
-        self.amp_rate = np.zeros(1)
-        self.load_nodes = np.zeros(0, np.int64)
-        self.load_dofs = np.zeros(0, np.int64)
-        self.load_scale = np.zeros(0)
-        self.load_amp = np.zeros(0, np.int64)
-        self.pressure_faces = np.zeros((0, 4), np.int64)
-        self.pressure_scale = np.zeros(0)
-        self.pressure_amp = np.zeros(0, np.int64)
-        self.pressure_now = np.zeros(0)
-        self.pressure_ff = np.zeros((0, 4, 3))
-        self.gravity = np.zeros(3)
-        self.gravity_amp = -1
-        self.g_now = np.zeros(3)
-        self.alpha = 0.0  # mass-proportional damping (1/s)
-        self.kinetic_damping = False
-        self.force_terms: list = []  # objects with .add_forces(solver) and .energy()
-        self.constraints: list = []  # objects with .apply(solver) setting bc velocities
-        self.stage_t0 = self.state.t
+        """No drive (nothing prescribed, no loads) and no force terms or constraints attached."""
+        self.force_terms: list = []  # ForceTerm (explicit.protocol), in the order add_forces is called
+        self.constraints: list = []  # Constraint, in the order apply is called
         self.dt_max = np.inf
         self.mass_scaling = None  # dict(target_dt, blocks (indices), interval) or None
-        self.limits_dt = [True] * len(self.model.blocks)  # False: a solid block moved by constraints only
         self.dt_fixed = None
+        self.limits_dt = [True] * len(self.model.blocks)  # False: a solid block moved by constraints only
+        self.set_drive()
 
-    def set_drive(self, *, bcs=(), loads=(), pressures=(), amplitudes=(), gravity=None, gravity_amp=-1,
-                  alpha=0.0, kinetic_damping=False) -> None:
-        """bcs: (nodes, dof, kind 'fixed'|'velocity'|'displacement', value, amp index);
-        loads: (nodes, dof, value, amp); pressures: (faces, value, amp)."""
-        self.amplitudes = list(amplitudes)
-        namp = max(1, len(self.amplitudes))
-        self.amp_now = np.zeros(namp)
-        self.amp_rate = np.zeros(namp)
-        self.amp_mid = np.zeros(namp)
-        scale, amp, disp = [], [], []
-        self.bc_map[:] = -1
-        for nodes, dof, kind, value, a in bcs:
-            for n in np.asarray(nodes, np.int64):
-                k = int(self.bc_map[n, dof])
-                if k < 0:
-                    k = len(scale)
-                    self.bc_map[n, dof] = k
-                    scale.append(0.0)
-                    amp.append(0)
-                    disp.append(False)
-                if kind == "fixed":
-                    scale[k], amp[k], disp[k] = 0.0, 0, False
-                else:
-                    scale[k], amp[k], disp[k] = float(value), int(a), kind == "displacement"
-        self.bc_scale = np.array(scale, dtype=np.float64)
-        self.bc_amp = np.array(amp, dtype=np.int64)
-        self.bc_is_disp = np.array(disp, dtype=bool)
-        self.bc_vel = np.zeros(len(scale))
-        ln, ld, ls, la = [], [], [], []
-        for nodes, dof, value, a in loads:
-            nodes = np.asarray(nodes, np.int64)
-            ln.append(nodes)
-            ld.append(np.full(nodes.size, dof))
-            ls.append(np.full(nodes.size, float(value)))
-            la.append(np.full(nodes.size, int(a)))
-        cat = (lambda xs, dt: np.concatenate(xs).astype(dt) if xs else np.zeros(0, dt))
-        self.load_nodes, self.load_dofs = cat(ln, np.int64), cat(ld, np.int64)
-        self.load_scale, self.load_amp = cat(ls, np.float64), cat(la, np.int64)
-        pf, ps, pa = [], [], []
-        for faces, value, a in pressures:
-            faces = np.asarray(faces, np.int64).reshape(-1, 4)
-            pf.append(faces)
-            ps.append(np.full(len(faces), float(value)))
-            pa.append(np.full(len(faces), int(a)))
-        self.pressure_faces = np.concatenate(pf) if pf else np.zeros((0, 4), np.int64)
-        self.pressure_scale, self.pressure_amp = cat(ps, np.float64), cat(pa, np.int64)
-        self.pressure_now = np.zeros(len(self.pressure_faces))
-        self.pressure_ff = np.zeros((len(self.pressure_faces), 4, 3))
-        self.gravity = np.zeros(3) if gravity is None else np.asarray(gravity, float)
-        self.gravity_amp = gravity_amp
-        self.alpha = float(alpha)
-        self.kinetic_damping = bool(kinetic_damping)
+    def set_drive(self, **drive) -> None:
+        """A new stage drive (``explicit.drive.Drive``'s keywords: bcs, rotation_bcs, loads, pressures,
+        amplitudes, gravity, gravity_amp, alpha, kinetic_damping); the stage time starts now."""
+        self.drive = Drive(self.model, **drive)
         self.stage_t0 = self.state.t
         self.reset_element_health()
+
+    def attach(self, *, force_terms=(), constraints=(), monitors=(), first: bool = False) -> None:
+        """Attach objects of the step protocol (``explicit.protocol``), after those already attached (before
+        them with ``first``); an object already attached stays where it is."""
+        for objs, have, proto in ((force_terms, self.force_terms, ForceTerm),
+                                  (constraints, self.constraints, Constraint), (monitors, self.monitors, Monitor)):
+            new = [o for o in objs if not any(o is h for h in have)]
+            for o in new:
+                protocol.check(o, proto)
+            have[:] = new + have if first else have + new
 
     # --- element health -------------------------------------------------------------------------
     def reset_element_health(self) -> None:
@@ -374,7 +323,7 @@ class Solver:
         """A solid block all of whose nodes' dofs are prescribed (a part made rigid, a fixed part) moves
         with its constraints: it does not limit the stable step and is not mass-scaled. Call after
         every change of the prescribed dofs (``stage_drive``)."""
-        self.limits_dt = [b.cell_type != "hexahedron" or not bool((self.bc_map[np.unique(b.conn)] >= 0).all())
+        self.limits_dt = [b.cell_type != "hexahedron" or not bool((self.drive.u.map[np.unique(b.conn)] >= 0).all())
                           for b in self.model.blocks]
 
     def _dt_blocks(self) -> float:
@@ -389,20 +338,11 @@ class Solver:
         dt <= 2 sqrt(m/k)), before the safety factor; inf if none does."""
         dt = np.inf
         for con in self.constraints:
-            if hasattr(con, "stable_dt"):
-                dt = min(dt, con.stable_dt(self))
+            dt = min(dt, con.stable_dt(self))
         return dt
 
     def stable_dt(self) -> float:
         return min(self._dt_blocks(), self.constraints_dt()) * self.safety
-
-    def evaluate_amplitudes(self, dt: float) -> None:
-        t0 = self.state.t - self.stage_t0
-        for i, A in enumerate(self.amplitudes):
-            a0 = A(t0)
-            self.amp_now[i] = a0
-            self.amp_rate[i] = (A(t0 + dt) - a0) / dt if dt > 0 else 0.0
-            self.amp_mid[i] = A(t0 + 0.5 * dt)
 
     def _kinetic_restart(self, dt: float) -> None:
         """Kinetic damping: restart the free dofs from rest at t^n after a peak of E_kin was detected.
@@ -414,9 +354,9 @@ class Solver:
         booked in E_damp, and the work of the last interval, which the update evaluates with v^(n-1/2),
         is corrected to the velocity that actually moved the nodes."""
         s, e = self.state, self.state.energy
-        free = self.bc_map < 0
+        free = self.drive.u.map < 0
         m = self.mass[:, None]
-        fx = s.fext + m * self.g_now
+        fx = s.fext + m * self.drive.g_now
         a = np.divide(fx - s.fint, m, out=np.zeros_like(fx), where=m > 0)  # massless nodes are constrained
         v_old = s.v.copy()
         v_new = np.where(free, -0.5 * s.dt_prev * a, v_old)
@@ -428,25 +368,15 @@ class Solver:
         s.v[...] = v_new
 
     def external_forces(self) -> None:
-        """f_ext at t^n: point loads, follower pressures (on the current faces), gravity's g(t^n)."""
-        s = self.state
-        nk.fill_zero(s.fext)
-        if self.load_nodes.size:
-            nk.add_point_loads(self.load_nodes, self.load_dofs, self.load_scale, self.load_amp,
-                               self.amp_now, s.fext)
-        if self.pressure_faces.shape[0]:
-            np.multiply(self.pressure_scale, self.amp_now[self.pressure_amp], out=self.pressure_now)
-            nk.pressure_forces(self.pressure_faces, self.model.X, s.u, self.pressure_now, self.pressure_ff)
-            nk.scatter_faces(self.pressure_faces, self.pressure_ff, s.fext)
-        ga = 1.0 if self.gravity_amp < 0 else self.amp_now[self.gravity_amp]
-        np.multiply(self.gravity, ga, out=self.g_now)
+        """f_ext at t^n from the drive (``Drive.external_forces``)."""
+        self.drive.external_forces(self.model.X, self.state.u, self.state.fext)
 
     def central_difference(self, dt: float) -> None:
         """v^(n+1/2) = v^(n-1/2) + dt_avg M^-1 (f_ext - f_int) (+ damping), u^(n+1) = u^n + dt v^(n+1/2);
         the prescribed dofs take their velocities, their reactions go to R (``node_kernels``)."""
-        s = self.state
-        nk.central_difference(self.mass, s.u, s.v, s.fint, s.fext, self.bc_map, self.bc_vel, self.g_now,
-                              self.alpha, s.dt_prev, dt, s.R, self.node_out)
+        s, d = self.state, self.drive
+        nk.central_difference(self.mass, s.u, s.v, s.fint, s.fext, d.u.map, d.u.vel, d.g_now, d.alpha, s.dt_prev,
+                              dt, s.R, self.node_out)
 
     def book_energies(self) -> None:
         """E_kin at t^(n+1/2), the external and internal work of the update, damping, the force terms'
@@ -455,14 +385,12 @@ class Solver:
         e = s.energy
         no = self.node_out
         ke = no[:, nk.OUT_KE].sum()
-        for b, bs in zip(self.model.blocks, s.blocks):
-            if hasattr(b, "extra_kinetic_energy"):  # e.g. shell rotations
-                ke += b.extra_kinetic_energy(self, bs)
+        for bi in self._extra_dofs:  # e.g. shell rotations
+            ke += self.model.blocks[bi].extra_kinetic_energy(self, s.blocks[bi])
         e.W_ext += e.W_ext_pending + no[:, nk.OUT_WEXT_OLD].sum()
         e.W_ext_pending = no[:, nk.OUT_WEXT_NEW].sum()
         for term in self.force_terms:  # contact work is booked above but is not external work
-            if hasattr(term, "take_fext_work"):
-                e.W_ext -= term.take_fext_work()
+            e.W_ext -= term.take_fext_work()
         e.W_int += e.W_int_pending + no[:, nk.OUT_WINT_OLD].sum()
         e.W_int_pending = no[:, nk.OUT_WINT_NEW].sum()
         e.D_damp += no[:, nk.OUT_DAMP].sum()
@@ -470,13 +398,12 @@ class Solver:
         e.E_contact = sum(term.energy() for term in self.force_terms)
         if s.step == 0:
             e.E0 = e.E_kin + e.W_int
-        if self.kinetic_damping and ke < s.ke_prev:
+        if self.drive.kinetic_damping and ke < s.ke_prev:
             # kinetic-energy damping (Cundall): at a peak of E_kin, the free dofs restart from rest at
             # t^(n+1) (see _kinetic_restart, applied at the next update)
             s.kd_restart = True
-            for b, bs in zip(self.model.blocks, s.blocks):
-                if hasattr(b, "zero_extra_velocity"):  # e.g. shell rotations
-                    e.D_damp += b.zero_extra_velocity(self, bs)
+            for bi in self._extra_dofs:  # e.g. shell rotations
+                e.D_damp += self.model.blocks[bi].zero_extra_velocity(self, s.blocks[bi])
             ke = 0.0
         s.ke_prev = ke
 
@@ -487,11 +414,11 @@ class Solver:
         yield self, "check_corners", "element health (corner check)"
         yield self, "_apply_mass_scaling", "mass scaling"
         yield self, "constraints_dt", "constraints' stable step"
-        for b in self.model.blocks:
+        for bi, b in enumerate(self.model.blocks):
             yield b, "compute", f"element {b.name}"
-            if hasattr(b, "update_extra_dofs"):
+            if bi in self._extra_dofs:
                 yield b, "update_extra_dofs", f"element {b.name} (rotations update)"
-            if hasattr(b, "distribute_external"):
+            if bi in self._through_grid:
                 yield b, "distribute_external", f"element {b.name} (external forces through the grid)"
         yield self, "gather_forces", "gather into f_int"
         yield self, "external_forces", "external forces, pressures, gravity"
@@ -516,27 +443,22 @@ class Solver:
         dt = self.dt_fixed if self.dt_fixed is not None else min(self.safety * dtc, self.dt_max)
         if s.t + dt > t_end - 1e-3 * dt:  # the stage's last step: to t_end, and no sliver step after it
             dt = max(t_end - s.t, 0.0)  # (at most 0.1 % over the step, inside the safety factor)
-        self.evaluate_amplitudes(dt)
+        self.drive.evaluate_amplitudes(s.t - self.stage_t0, dt)
         self.external_forces()
         for term in self.force_terms:
             term.add_forces(self, dt)
-        for b, bs in zip(self.model.blocks, s.blocks):
-            if hasattr(b, "distribute_external"):  # material points: external forces through the grid
-                b.distribute_external(self, bs, dt)
-        # constraint velocities at t^(n+1/2)
-        if self.bc_scale.size:
-            nk.fill_bc_velocity(self.bc_scale, self.bc_amp, self.bc_is_disp, self.amp_rate, self.amp_mid,
-                                self.bc_vel)
+        for bi in self._through_grid:  # material points: external forces through the grid
+            self.model.blocks[bi].distribute_external(self, s.blocks[bi], dt)
+        self.drive.fill_velocities()  # prescribed velocities at t^(n+1/2), then the constraints' own
         for con in self.constraints:
             con.apply(self, dt)
         if s.kd_restart:
-            if self.kinetic_damping:
+            if self.drive.kinetic_damping:
                 self._kinetic_restart(dt)
             s.kd_restart = False
         self.central_difference(dt)
-        for b, bs in zip(self.model.blocks, s.blocks):
-            if hasattr(b, "update_extra_dofs"):  # e.g. shell rotations
-                b.update_extra_dofs(self, bs, dt)
+        for bi in self._extra_dofs:  # e.g. shell rotations
+            self.model.blocks[bi].update_extra_dofs(self, s.blocks[bi], dt)
         self.book_energies()
         # commit
         s.t += dt

@@ -1,4 +1,4 @@
-"""Sim-to-real gap diagnosis (docs/gap.md, issue 15): where a simulation departs from measurements, which
+"""Sim-to-real gap diagnosis (docs/gap.md): where a simulation departs from measurements, which
 effect causes it, and how far the gap shrinks once that effect is added.
 
 Modules: ``data`` (the measured-data CSV format), ``export`` (fesnow runs in that format), ``model``

@@ -33,6 +33,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from fesnow.explicit.protocol import Constraint
 from fesnow.names import RIGID_DOFS
 
 
@@ -108,27 +109,7 @@ def _slave_velocity(nodes, r0, X, u, xo, Q, dt, idx, bc_vel):
             bc_vel[idx[k, i]] = (t - u[n, i]) / dt
 
 
-def reserve_bc(solver, nodes: np.ndarray, who: str) -> np.ndarray:
-    """Make every dof of ``nodes`` a prescribed dof of the solver whose velocity the caller writes into
-    ``solver.bc_vel`` each step; returns the (n, 3) indices. Called after ``set_drive``."""
-    nodes = np.asarray(nodes, np.int64)
-    taken = solver.bc_map[nodes] >= 0
-    if taken.any():
-        k = int(np.nonzero(taken.any(axis=1))[0][0])
-        raise ValueError(f"{who}: node {int(nodes[k])} is already constrained (a boundary condition, another "
-                         "rigid body or a tie); a node can follow one constraint only")
-    n0 = solver.bc_scale.size
-    idx = (n0 + np.arange(3 * nodes.size)).reshape(-1, 3).astype(np.int32)
-    solver.bc_map[nodes] = idx
-    add = 3 * nodes.size
-    solver.bc_scale = np.concatenate([solver.bc_scale, np.zeros(add)])
-    solver.bc_amp = np.concatenate([solver.bc_amp, np.zeros(add, np.int64)])
-    solver.bc_is_disp = np.concatenate([solver.bc_is_disp, np.zeros(add, bool)])
-    solver.bc_vel = np.concatenate([solver.bc_vel, np.zeros(add)])
-    return idx.astype(np.int64)
-
-
-class RigidBody:
+class RigidBody(Constraint):
     """One rigid body (or kinematic coupling) with its reference node; see the module docstring."""
 
     def __init__(self, name: str, ref, X: np.ndarray, nodes=(), mass: float = 0.0, inertia=None,
@@ -277,8 +258,8 @@ class RigidBody:
                     raise ValueError(f"{self.kind} {self.name!r}: dof {RIGID_DOFS[d]!r} is free but the body has no "
                                      f"{'mass' if d < 3 else 'inertia about that axis'}; give "
                                      f"{'mass_kg' if d < 3 else 'inertia_kgm2'} or fix/prescribe the dof")
-        self.idx = reserve_bc(solver, self.nodes, f"{self.kind} {self.name!r}") if self.nodes.size else \
-            np.zeros((0, 3), np.int64)
+        self.idx = solver.drive.reserve_translations(self.nodes, f"{self.kind} {self.name!r}") \
+            if self.nodes.size else np.zeros((0, 3), np.int64)
         self._katt = None
         self._all_fixed = bool((self.drive_kind == FIXED).all() and not self.V.any() and not self.W.any())
 
@@ -293,18 +274,19 @@ class RigidBody:
         s = solver.state
         st = self.state
         dta = 0.5 * (s.dt_prev + dt)
-        _resultant(self.nodes, solver.model.X, s.u, s.fext, s.fint, solver.mass, solver.g_now, self.x, self._res)
+        _resultant(self.nodes, solver.model.X, s.u, s.fext, s.fint, solver.mass, solver.drive.g_now, self.x, self._res)
         r = self._res
         if self._all_fixed:  # a fixed body at rest (the road): the reaction is minus the resultant
-            load = self.load_value * solver.amp_now[self.load_amp]
-            st[S_REAC:S_REAC + 3] = -(r[0:3] + self.f_contact + load[:3] + self.M0 * solver.g_now)
+            load = self.load_value * solver.drive.amp_now[self.load_amp]
+            st[S_REAC:S_REAC + 3] = -(r[0:3] + self.f_contact + load[:3] + self.M0 * solver.drive.g_now)
             c = self.Q @ self.c0
-            st[S_REAC + 3:S_REAC + 6] = -(r[3:6] + self.m_contact + load[3:] + _cross(c, self.M0 * solver.g_now))
+            st[S_REAC + 3:S_REAC + 6] = -(r[3:6] + self.m_contact + load[3:] + _cross(c, self.M0 * solver.drive.g_now))
             st[S_RES:S_RES + 6] = -st[S_REAC:S_REAC + 6]
             st[S_V:S_V + 6] = 0.0
             st[S_P:S_P + 12] = 0.0
             if self.nodes.size and dt > 0:
-                _slave_velocity(self.nodes, self.r0, solver.model.X, s.u, self.x, self.Q, dt, self.idx, solver.bc_vel)
+                _slave_velocity(self.nodes, self.r0, solver.model.X, s.u, self.x, self.Q, dt, self.idx,
+                                solver.drive.u.vel)
             self.f_contact[:] = 0.0
             self.m_contact[:] = 0.0
             self.k_contact[1] = self.k_contact[0]
@@ -318,10 +300,10 @@ class RigidBody:
         c = Q @ self.c0
         S = self.M0 * c + r[7:10]
         J = Q @ self.J0 @ Q.T + r[10:19].reshape(3, 3)
-        load = self.load_value * solver.amp_now[self.load_amp] \
-            - self.damping * solver.amp_now[self.damping_amp] * np.concatenate([V, W])
-        F = r[0:3] + self.f_contact + load[:3] + self.M0 * solver.g_now
-        Mo = r[3:6] + self.m_contact + load[3:] + _cross(c, self.M0 * solver.g_now)
+        load = self.load_value * solver.drive.amp_now[self.load_amp] \
+            - self.damping * solver.drive.amp_now[self.damping_amp] * np.concatenate([V, W])
+        F = r[0:3] + self.f_contact + load[:3] + self.M0 * solver.drive.g_now
+        Mo = r[3:6] + self.m_contact + load[3:] + _cross(c, self.M0 * solver.drive.g_now)
         A = np.zeros((6, 6))
         A[:3, :3] = M * np.eye(3)
         A[:3, 3:] = -skew(S)
@@ -336,9 +318,9 @@ class RigidBody:
             if kind[d] == FIXED:
                 target[d] = 0.0
             elif kind[d] == VELOCITY:
-                target[d] = self.drive_value[d] * solver.amp_mid[self.drive_amp[d]]
+                target[d] = self.drive_value[d] * solver.drive.amp_mid[self.drive_amp[d]]
             elif kind[d] == DISPLACEMENT:
-                target[d] = self.drive_value[d] * solver.amp_rate[self.drive_amp[d]]
+                target[d] = self.drive_value[d] * solver.drive.amp_rate[self.drive_amp[d]]
         acc = np.zeros(6)
         if dta > 0:
             acc[pres] = (target[pres] - vel[pres]) / dta
@@ -352,7 +334,7 @@ class RigidBody:
             rhs = np.concatenate([F - _cross(Wn_, _cross(Wn_, S)), Mo - _cross(Wn_, J @ Wn_)])
             bf = rhs[free] - A[np.ix_(free, pres)] @ acc[pres]
             acc[free] = np.linalg.solve(Af, bf)
-            if getattr(s, "kd_restart", False) and solver.kinetic_damping:
+            if s.kd_restart and solver.drive.kinetic_damping:
                 # kinetic damping restarts the body's free dofs from rest too (Solver._kinetic_restart)
                 vel[free] = -0.5 * s.dt_prev * acc[free]
         reac = np.zeros(6)
@@ -372,7 +354,7 @@ class RigidBody:
         st[S_H:S_H + 3] = H_new
         # work of the loads and drive reactions at O (trapezoid on the mid-step velocity)
         vm = 0.5 * (vel + vnew)
-        st[S_WLOAD] += dta * float(np.concatenate([load[:3] + self.M0 * solver.g_now, load[3:]]) @ vm)
+        st[S_WLOAD] += dta * float(np.concatenate([load[:3] + self.M0 * solver.drive.g_now, load[3:]]) @ vm)
         st[S_WREAC] += dta * float(reac @ vm)
         st[S_KE] = 0.5 * self.M0 * float((Vn + _cross(Wn, c)) @ (Vn + _cross(Wn, c))) \
             + 0.5 * float(Wn @ (Q @ self.J0 @ Q.T) @ Wn)
@@ -387,7 +369,7 @@ class RigidBody:
             st[S_X:S_X + 3] = xn
             st[S_Q:S_Q + 9] = Qn.reshape(-1)
             if self.nodes.size:
-                _slave_velocity(self.nodes, self.r0, solver.model.X, s.u, xn, Qn, dt, self.idx, solver.bc_vel)
+                _slave_velocity(self.nodes, self.r0, solver.model.X, s.u, xn, Qn, dt, self.idx, solver.drive.u.vel)
         self.f_contact[:] = 0.0
         self.m_contact[:] = 0.0
         self.k_contact[1] = self.k_contact[0]

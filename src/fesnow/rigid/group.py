@@ -57,7 +57,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .body import reserve_bc
+from fesnow.explicit.protocol import Constraint
+
 from .group_kernels import E_EXT, E_WEXT, G_FAX, G_HG, G_KE, G_P, G_Q, G_V, G_W, G_X, NEXT, NS, group_step
 
 
@@ -85,7 +86,7 @@ def inertia_from_second_moment(C: np.ndarray) -> np.ndarray:
 
 
 # --- the group ------------------------------------------------------------------------------------
-class RigidGroup:
+class RigidGroup(Constraint):
     """B free rigid bodies with their reference nodes, facets and coupled nodes; a solver constraint
     (``apply(solver, dt)``), like :class:`fesnow.rigid.body.RigidBody`. See the module docstring.
 
@@ -250,12 +251,11 @@ class RigidGroup:
             raise ValueError(f"rigid_group {self.name!r}: body {self.labels[k]!r} has no mass or a singular "
                              f"inertia (M = {M[k]:.3g} kg, smallest principal inertia {ev[k]:.3g} kg m^2); give "
                              "density_kg_m3 or mass_kg, or couple it to nodes")
-        self.uidx = reserve_bc(solver, self.nodes, f"rigid_group {self.name!r}") if self.nodes.size else \
-            np.zeros((0, 3), np.int64)
+        self.uidx = solver.drive.reserve_translations(self.nodes, f"rigid_group {self.name!r}") \
+            if self.nodes.size else np.zeros((0, 3), np.int64)
         if self.mounting is not None:  # its connectors are a force term (before the ties: host forces)
             self.mounting.setup(solver)
-            if not any(t is self.mounting for t in solver.force_terms):
-                solver.force_terms.insert(0, self.mounting)
+            solver.attach(force_terms=[self.mounting], first=True)
 
     # --- the step -------------------------------------------------------------------------------
     def apply(self, solver, dt: float) -> None:
@@ -263,13 +263,13 @@ class RigidGroup:
         a = self.ext_amp
         e_now = self.ext[E_EXT]
         if a >= 0:
-            e_next = self.ext_dist * (solver.amp_now[a] + dt * solver.amp_rate[a])
+            e_next = self.ext_dist * (solver.drive.amp_now[a] + dt * solver.drive.amp_rate[a])
         else:
             e_next = e_now
-        kd = bool(s.kd_restart and solver.kinetic_damping)
+        kd = bool(s.kd_restart and solver.drive.kinetic_damping)
         fax = group_step(self.ptr, self.ent_nodes, self.ent_r0, self.ent_ax, self.ent_w, self.ent_slot, self.nodes,
                          self.uidx, self.M0, self.S0, self.J0, solver.model.X, s.u, s.fext, s.fint, solver.mass,
-                         solver.g_now, s.dt_prev, dt, e_next, kd, self.state, self._tgt, self._scr, solver.bc_vel,
+                         solver.drive.g_now, s.dt_prev, dt, e_next, kd, self.state, self._tgt, self._scr, solver.drive.u.vel,
                          self.fb)
         if dt > 0:
             self.ext[E_WEXT] -= fax * (e_next - e_now)

@@ -38,8 +38,9 @@ def _dofs(d) -> list[int]:
     return [DOFS.index(x) for x in ([d] if isinstance(d, str) else d)]
 
 
-def stage_drive(solver: Solver, case, stage: dict) -> None:
-    """Translate a validated stage table into the solver's drive."""
+def stage_drive(solver: Solver, case, stage: dict, hooks=()) -> None:
+    """Translate a validated stage table into the solver's drive; each stage hook (``run.hooks``) adds
+    its rigid-body drives (the wheel's axle)."""
     m = solver.model
     names = ["__unit__"]
     amps = [amp.UNIT]
@@ -63,7 +64,6 @@ def stage_drive(solver: Solver, case, stage: dict) -> None:
             item = (nodes, ROT_DOFS.index(d) if d in ROT_DOFS else DOFS.index(d), bc["type"], bc.get("value", 0.0),
                     amp_index(bc.get("amplitude")))
             (rot_bcs if d in ROT_DOFS else bcs).append(item)
-    solver.rotation_bcs = rot_bcs  # shell rotations (fesnow.elements.shell4)
     loads = []
     for ld in stage["load"]:
         nodes = m.node_sets[ld["set"]]
@@ -73,16 +73,18 @@ def stage_drive(solver: Solver, case, stage: dict) -> None:
                  for p in stage["pressure"]]
     relax = stage["relaxation"]
     qs = stage["kind"] == "quasi_static"
-    inter = getattr(solver, "interactions", None)
+    inter = solver.interactions
     if inter:  # rigid-body dof drives ([[stage.rigid]]); their amplitudes join the list first
         rigid_drives = stage_drives(stage, amp_index)[0]
-        wheel = getattr(solver, "wheel", None)
-        if wheel is not None and stage.get("wheel"):  # the axle drive of [stage.wheel]
-            wheel.drives(stage, rigid_drives, amp_index, solver)
-    solver.set_drive(bcs=bcs, loads=loads, pressures=pressures, amplitudes=amps,
-                     gravity=stage.get("gravity_mps2"),
-                     alpha=relax.get("alpha_per_s", 0.0) if qs and relax["damping"] == "mass" else 0.0,
-                     kinetic_damping=qs and relax["damping"] == "kinetic")
+        for h in hooks:  # e.g. the axle drive of [stage.wheel]
+            h.drives(stage, rigid_drives, amp_index, solver)
+    try:
+        solver.set_drive(bcs=bcs, rotation_bcs=rot_bcs, loads=loads, pressures=pressures, amplitudes=amps,
+                         gravity=stage.get("gravity_mps2"),
+                         alpha=relax.get("alpha_per_s", 0.0) if qs and relax["damping"] == "mass" else 0.0,
+                         kinetic_damping=qs and relax["damping"] == "kinetic")
+    except ValueError as e:  # a rotational BC on a node without rotations (also checked on the case)
+        raise CaseError(f"stage {stage['name']!r}: {e}") from None
     solver.dt_max = stage.get("dt_max_s", np.inf)
     ms = stage.get("mass_scaling")
     if ms:
@@ -92,7 +94,6 @@ def stage_drive(solver: Solver, case, stage: dict) -> None:
                                                                       if b.part in parts]}
     else:
         solver.mass_scaling = None
-    solver.stage_amplitude_end = max([a.end_time for a in amps] + [0.0])
     if inter:
         try:
             inter.stage_setup(solver, rigid_drives)
@@ -104,6 +105,6 @@ def stage_drive(solver: Solver, case, stage: dict) -> None:
 def apply_initial_velocity(solver: Solver, stage: dict) -> None:
     for iv in stage["initial_velocity"]:
         solver.state.v[solver.model.node_sets[iv["set"]]] = iv["velocity_mps"]
-    if getattr(solver, "interactions", None):  # stage.rigid initial_velocity of free body dofs
+    if solver.interactions:  # stage.rigid initial_velocity of free body dofs
         for name, (V, W) in stage_drives(stage, lambda a: 0)[1].items():
             solver.interactions.body(name).set_initial_velocity(V, W)

@@ -159,12 +159,12 @@ def measure_sampled(solver: Solver, sv: dict, n: int | None = None, steps: int |
     for b in model.blocks:
         try:
             if b.ne <= n:
-                call = _kernel_seconds(model, b, sv, solver.gravity, b.ne, steps, repeats)
+                call = _kernel_seconds(model, b, sv, solver.drive.gravity, b.ne, steps, repeats)
                 sampled[b.name] = b.ne
             else:
                 n1 = max(n // 4, 1)
-                t1 = _kernel_seconds(model, b, sv, solver.gravity, n1, steps, repeats)
-                t2 = _kernel_seconds(model, b, sv, solver.gravity, n, steps, repeats)
+                t1 = _kernel_seconds(model, b, sv, solver.drive.gravity, n1, steps, repeats)
+                t2 = _kernel_seconds(model, b, sv, solver.drive.gravity, n, steps, repeats)
                 per_el = (t2 - t1) / (n - n1)
                 if not per_el > 0.0:  # too noisy to separate: the larger sample's mean figure
                     per_el, t1 = t2 / n, 0.0

@@ -28,7 +28,7 @@ from fesnow.build.model import build_model
 from fesnow.elements.quality import min_scaled_corner_jacobian
 from fesnow.case.load import Case
 from fesnow.explicit.erosion import Erosion, ErosionRule
-from fesnow.explicit.profile import StepProfile
+from fesnow.explicit.profile import StepProfile, component_label
 from fesnow.explicit.solver import SolverError, Solver, StageNotConverged, State
 from fesnow.io.atomic import atomic_write_json, sweep_stale
 from fesnow.io.checkpoint import load_checkpoint, save_checkpoint
@@ -40,6 +40,7 @@ from fesnow.wheel.program import WheelProgram
 from fesnow.wheel.travel import check_bed_length
 
 from .drive import apply_initial_velocity, stage_drive  # noqa: F401 (stage_drive: also fesnow.run.stages')
+from .hooks import StageContext, check_hook
 
 
 class RunInterrupted(RuntimeError):
@@ -94,18 +95,21 @@ class StageRunner:
                  if p.get("erosion") is not None]
         self.erosion = Erosion(rules) if rules else None
         if self.erosion:
-            self.solver.monitors.append(self.erosion)
+            self.solver.attach(monitors=[self.erosion])
             for r in rules:  # an inverted element of an erodible part erodes instead of stopping the run
                 self.solver.erode_inverted[r.block] = \
                     lambda ids, bi=r.block: self.erosion.inverted(self.solver, bi, ids)
         self.interactions = build_interactions(case, self.model)  # rigid bodies, contact, ties
         if self.interactions:
             self.interactions.attach(self.solver)
-        self.wheel = None
+            if self.erosion:  # eroded elements change the contact surfaces
+                self.erosion.listeners.extend(self.interactions.pairs)
+        self.hooks = []  # stage hooks (run.hooks)
         if case.data.get("wheel"):  # the wheel protocol: axle drives and traction records
             check_bed_length(case, self.model)  # refuse a rolling stage that overruns its bed
-            self.wheel = WheelProgram(case, self.model, self.interactions)
-            self.solver.wheel = self.wheel
+            self.hooks.append(WheelProgram(case, self.model, self.interactions))
+        for h in self.hooks:
+            check_hook(h)
 
     # --- persistence ----------------------------------------------------------------------------
     def _extras(self) -> dict[str, np.ndarray]:
@@ -114,8 +118,8 @@ class StageRunner:
             ex[f"block{i}/mass_scale"] = b.mass_scale
         for k, v in self.interactions.state_arrays().items():  # bodies, friction springs, contact state
             ex[f"interactions/{k}"] = v
-        if self.wheel is not None:
-            ex.update(self.wheel.state_arrays())
+        for h in self.hooks:
+            ex.update(h.state_arrays())
         return ex
 
     def save_state(self, path: Path, meta: dict) -> None:
@@ -248,9 +252,9 @@ class StageRunner:
         yield from self.solver.profile_targets()
         yield self, "history_row", "history sampling"
         yield hist, "append", "history sampling"
-        if self.wheel is not None:
-            yield self.wheel, "sample", "wheel sampling"
-            yield self.wheel, "after_step", "wheel ground impulses"
+        for h in self.hooks:
+            yield h, "sample", component_label(h, "sampling")
+            yield h, "after_step", component_label(h, "after each step")
         yield self, "write_fields", "field output"
         for method in ("checkpoint", "_flush_writers", "write_status"):  # with the heartbeat
             yield self, method, "checkpoints"
@@ -274,9 +278,10 @@ class StageRunner:
                 if rf is not None:
                     self.load_state(self.out / "stages" / rf / "end_state.h5")
             t0_stage = ck_meta["stage_t0"] if ck_meta else solver.state.t
-            if self.wheel is not None:
-                self.wheel.stage_start(self, i, sdir, resumed=ck_meta is not None)
-            stage_drive(solver, case, stage)
+            ctx = StageContext(case, solver, self.results, i, sdir, resumed=ck_meta is not None)
+            for h in self.hooks:
+                h.stage_start(ctx)
+            stage_drive(solver, case, stage, self.hooks)
             solver.stage_t0 = t0_stage
             if ck_meta and "element_health" in ck_meta:  # the stage's distortion record so far
                 solver.restore_element_health(ck_meta["element_health"])
@@ -285,15 +290,15 @@ class StageRunner:
             if ck_meta is None:
                 ke0 = solver.nodal_kinetic_energy()
                 apply_initial_velocity(solver, stage)
-                if self.wheel is not None:
-                    self.wheel.initial_velocity(stage, solver)
+                for h in self.hooks:
+                    h.initial_velocity(stage, solver)
                 solver.state.energy.E0 += solver.nodal_kinetic_energy() - ke0  # the stage's initial velocities
                 res.t_start = t0_stage
             qs = stage["kind"] == "quasi_static"
             relax = stage["relaxation"]
             duration = stage["duration_s"]
             t_end = t0_stage + (stage.get("max_duration_s", 3.0 * duration) if qs else duration)
-            t_min = t0_stage + relax.get("min_time_s", max(solver.stage_amplitude_end, duration if not qs else 0.0)) \
+            t_min = t0_stage + relax.get("min_time_s", max(solver.drive.end_time, duration if not qs else 0.0)) \
                 if qs else t_end
             out = stage["output"]
             h_dt = out.get("history_interval_s", duration / out["history_points"])
@@ -327,16 +332,16 @@ class StageRunner:
                 except SolverError:
                     self._fail(i, sdir, good, "error", hist, fields)
                     raise
-                if self.wheel is not None:  # stage hook: the wheel's ground-force impulses
-                    self.wheel.after_step(solver, dt)
+                for h in self.hooks:  # e.g. the wheel's ground-force impulses
+                    h.after_step(solver, dt)
                 res.steps += 1
                 res.dt_min = min(res.dt_min, dt)
                 res.dt_max = max(res.dt_max, dt)
                 st = solver.state
                 if st.t >= next_h - 1e-12 * h_dt:
                     hist.append(self.history_row(stage, i))
-                    if self.wheel is not None:
-                        self.wheel.sample(self, i)
+                    for h in self.hooks:
+                        h.sample(ctx)
                     next_h += h_dt
                     err = st.energy.balance_error()
                     if not np.isfinite(err):  # NaN energies: a NaN force on a prescribed dof, a NaN term
@@ -367,8 +372,8 @@ class StageRunner:
                     self.checkpoint(i, next_h, next_f, t0_stage)
                     hist.close()
                     fields.close()
-                    if self.wheel is not None:
-                        self.wheel.close()
+                    for h in self.hooks:
+                        h.close()
                     self.write_status("interrupted", f"stopped in stage {stage['name']!r} at t = {st.t:.6g} s;"
                                       " continue with --resume")
                     raise RunInterrupted(f"run interrupted in stage {stage['name']!r} at t = {st.t:.6g} s; "
@@ -388,8 +393,8 @@ class StageRunner:
         with self._section("stage end"):  # final history row and frame, end state, summary
             if not hist.as_arrays() or hist.as_arrays()["time"][-1] < solver.state.t:
                 hist.append(self.history_row(stage, i))
-                if self.wheel is not None:
-                    self.wheel.sample(self, i)
+                for h in self.hooks:
+                    h.sample(ctx)
             if not fields.times.size or fields.times[-1] < solver.state.t:
                 self.write_fields(fields, out["distortion"])
             hist.close()
@@ -408,8 +413,8 @@ class StageRunner:
                 res.criterion.setdefault("converged", True)
                 res.criterion.update({"ke_ratio_limit": relax["ke_ratio"], "residual_limit": relax["residual"]})
             res.health = self.health()
-            if self.wheel is not None:
-                self.wheel.stage_end(self, i, sdir, res)
+            for h in self.hooks:
+                h.stage_end(ctx, res)
             self.save_state(sdir / "end_state.h5", {"stage": stage["name"]})
             self.checkpoint(i + 1, 0.0, 0.0, solver.state.t, started=False)
             self.write_status("running")
@@ -424,11 +429,10 @@ class StageRunner:
                 raise StageNotConverged(msg)
 
     def _flush_writers(self, hist) -> None:
-        """Flush the stage's history and the wheel's record (a HistoryWriter too) before a checkpoint."""
+        """Flush the stage's history and the hooks' records before a checkpoint."""
         hist.flush()
-        w = getattr(self.wheel, "writer", None) if self.wheel is not None else None
-        if w is not None and hasattr(w, "flush"):
-            w.flush()
+        for h in self.hooks:
+            h.flush()
 
     def _fail(self, i, sdir, good: State, why: str, *writers) -> None:
         """Keep the last good state as the checkpoint of a failed run: the nodal state and the solver
@@ -437,8 +441,8 @@ class StageRunner:
         fields and wheel records hold so far stays)."""
         for w in writers:
             w.close()
-        if self.wheel is not None:
-            self.wheel.close()
+        for h in self.hooks:
+            h.close()
         self.solver.state.copy_from(good)
         live = self._extras()
         step, extras = getattr(self, "_good_extras", None) or (None, None)
@@ -465,9 +469,9 @@ class StageRunner:
     def relaxation_criterion(self) -> dict:
         s, sv = self.solver.state, self.solver
         e = s.energy
-        free = sv.bc_map < 0
-        r = (s.fext + sv.mass[:, None] * sv.g_now - s.fint) * free
-        ref = np.linalg.norm(s.fext + sv.mass[:, None] * sv.g_now + s.R)
+        free = sv.drive.u.map < 0
+        r = (s.fext + sv.mass[:, None] * sv.drive.g_now - s.fint) * free
+        ref = np.linalg.norm(s.fext + sv.mass[:, None] * sv.drive.g_now + s.R)
         ref = max(ref, np.linalg.norm(s.fint), 1e-300)
         rb = self.interactions.free_residual() if self.interactions else 0.0  # free dofs of rigid bodies
         return {"ke_ratio": float(e.E_kin / max(abs(e.E_int), 1e-300)),

@@ -105,10 +105,10 @@ class WheelProgram:
         return float(solver.mass[self.tire_nodes].sum() + self.body.M0
                      + sum(float(np.sum(getattr(b, "M0", 0.0))) for b in self.riders))
 
-    def r_e(self, runner, i: int) -> tuple[float, str]:
+    def r_e(self, results: list, i: int) -> tuple[float, str]:
         """Effective rolling radius for stage i: the latest completed free-rolling stage, else
         ``[wheel].r_e_m``, else the loaded radius of a load stage, else the unloaded radius."""
-        done = [r for r in runner.results[:i] if r.status == "completed"]
+        done = [r for r in results[:i] if r.status == "completed"]
         for key, src in (("r_e_m", "free rolling"),):
             for r in reversed(done):
                 if getattr(r, "wheel", {}).get(key):
@@ -125,8 +125,10 @@ class WheelProgram:
 
     def drives(self, stage: dict, entries: dict, amp_index, solver) -> None:
         """Append the axle's (dof, kind, value, amplitude) entries of this stage to ``entries`` (after
-        :meth:`stage_start`, which fixes the stage's r_e)."""
-        ws = stage["wheel"]
+        :meth:`stage_start`, which fixes the stage's r_e); nothing in a stage without ``[stage.wheel]``."""
+        ws = stage.get("wheel")
+        if not ws:
+            return
         mode = ws["mode"]
         d = entries.setdefault(self.body.name, [])
         T = stage["duration_s"]
@@ -207,10 +209,11 @@ class WheelProgram:
                     b.set_initial_velocity(np.array([V0, 0.0, 0.0]) + np.cross(W, np.asarray(b.x) - c), W)
 
     # --- records ------------------------------------------------------------------------------------
-    def stage_start(self, runner, i: int, sdir, resumed: bool) -> None:
+    # --- the stage hook (fesnow.run.hooks) ---------------------------------------------------------
+    def stage_start(self, ctx) -> None:
         self._reset()
-        stage = runner.case.stages[i]
-        self.r_e_value, self.r_e_source = self.r_e(runner, i)
+        stage, sdir, resumed, solver = ctx.stage, ctx.sdir, ctx.resumed, ctx.solver
+        self.r_e_value, self.r_e_source = self.r_e(ctx.results, ctx.index)
         ws = stage.get("wheel")
         if not ws:
             return
@@ -224,13 +227,13 @@ class WheelProgram:
         else:
             self.writer = TractionRecorder(sdir, mode=mode).writer
         if resumed:  # self.state came back with the checkpoint (the footprint averages from here on)
-            self.writer.truncate_after(runner.solver.state.t)
+            self.writer.truncate_after(solver.state.t)
         else:
             self.state[:] = 0.0
-            self.state[7] = float(runner.solver.state.dt_prev or 0.0)
+            self.state[7] = float(solver.state.dt_prev or 0.0)
             self.impulse.pair_acc[:] = 0.0
             self.impulse.axle_acc[:] = 0.0
-            x = self.model.X[self.tire_nodes] + runner.solver.state.u[self.tire_nodes]
+            x = self.model.X[self.tire_nodes] + solver.state.u[self.tire_nodes]
             self.state[4] = self.body.x[2] - x[:, 2].min()  # unloaded radius at the stage start
         self.r_free = self.state[4]
 
@@ -238,6 +241,11 @@ class WheelProgram:
         """Flush the stage's record (an interrupted or failed run keeps what it has)."""
         if self.writer is not None:
             self.writer.close()
+
+    def flush(self) -> None:
+        """The stage's record on disk (before a checkpoint)."""
+        if self.writer is not None:
+            self.writer.flush()
 
     def state_arrays(self) -> dict[str, np.ndarray]:
         return {"wheel/state": self.state, **self.impulse.state_arrays()}
@@ -296,10 +304,11 @@ class WheelProgram:
             return z, z, z, np.zeros(0)
         return np.vstack(xs), np.vstack(fn), np.vstack(ft), np.concatenate(ar)
 
-    def sample(self, runner, i: int) -> None:
+    def sample(self, ctx) -> None:
+        """One row of the stage's record at a history point (interval averages since the last one)."""
         if self.stage is None:
             return
-        solver = runner.solver
+        solver = ctx.solver
         s = solver.state
         ws = self.stage["wheel"]
         mode = ws["mode"]
@@ -318,7 +327,7 @@ class WheelProgram:
         if mode == "load":
             z_contact = float(pos[in_contact, 2].mean()) if in_contact.any() else np.nan
             defl = self.r_free - (c[2] - z_contact) if in_contact.any() else 0.0
-            row = {"time_s": t, "load_N": ws["vertical_load_N"] * float(solver.amp_now[self.body.load_amp[Z_]]),
+            row = {"time_s": t, "load_N": ws["vertical_load_N"] * float(solver.drive.amp_now[self.body.load_amp[Z_]]),
                    "Fz_N": float(res.F[2]), "deflection_m": defl, "contact_area_m2": A, "centre_z_m": float(c[2]),
                    "loaded_radius_m": float(c[2] - z_contact) if in_contact.any() else np.nan}
             self.writer.append(row)
@@ -366,16 +375,17 @@ class WheelProgram:
                            momentum_rate=rate, angular_momentum_rate=L_rate, extras=extras)
         self.writer.append(row)
 
-    def stage_end(self, runner, i: int, sdir, res) -> None:
+    def stage_end(self, ctx, res) -> None:
         if self.stage is None:
             return
+        sdir = ctx.sdir
         ws = self.stage["wheel"]
         mode = ws["mode"]
         self.writer.close()
         if self.footprint is not None and self.footprint.total_time > 0:
             self.footprint.save(sdir / "footprint.npz")
         out = {"mode": mode, "r_e_m_used": self.r_e_value, "r_e_source": self.r_e_source,
-               "added_axle_inertia_kgm2": self.added_axle_inertia(runner.solver)}
+               "added_axle_inertia_kgm2": self.added_axle_inertia(ctx.solver)}
         rows = self._rows(sdir, mode)
         if mode == "load" and rows:
             out.update(self._load_summary(rows, ws["vertical_load_N"]))
