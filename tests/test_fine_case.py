@@ -27,7 +27,7 @@ def derive_fine(coarse_text: str, header: str) -> str:
         ('title = "Studded 215/70 R17 tire on snow: thesis stages, coarse demo"',
          'title = "Studded 215/70 R17 tire on snow: thesis stages, fine (thesis-size) model"', 1),
         ('preset = "coarse"', 'preset = "fine"', 1),
-        ("width_m = 0.6                      # 0.15 m beside the band (0.8 m: band means within 0.013, convergence "
+        ("width_m = 0.6                      # 0.15 m beside the band (0.8 m: band means within 0.002, convergence "
          "study)\n", "width_m = 0.8                      # the thesis-size bed (the coarse demo's is 0.6 m)\n", 1),
         ("sidewall_segments = [6, 6]         # 20 mm side-wall elements: clamped in the bead, 3 + 3 folded in the "
          "load stage\n", "", 1),  # the fine preset's own 18 + 19
