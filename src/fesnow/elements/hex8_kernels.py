@@ -35,9 +35,12 @@ from fesnow.materials.dispatch import material_update
 
 from fesnow.linalg3 import det3, inv3
 
-#: kernel compile flags: FMA contraction and reciprocals only: reassociation would fold the x - x of the
-#: NaN checks to zero. Division by zero yields Inf instead of raising (numpy error model).
-FAST = {"contract", "arcp"}
+#: kernel compile flags: strict IEEE arithmetic. With FMA contraction ("contract", "arcp") LLVM fuses
+#: differently when a callee (the material laws) was compiled in the same process and inlined or was
+#: loaded from the numba cache and linked, so the last bits of a result depended on which process had
+#: filled the cache (docs/verification.md, "Bitwise reproducibility"). Division by zero yields Inf
+#: instead of raising (numpy error model).
+FAST = False
 
 # columns of the per-chunk output row
 OUT_DT, OUT_WORK, OUT_EHG, OUT_DHG, OUT_DBV, OUT_ERR_ELEM, OUT_ERR_CODE = range(7)

@@ -20,7 +20,7 @@ from .base import Law, Param, non_negative, number, positive
 NEO_HOOKEAN_ID, MOONEY_RIVLIN_ID, YEOH_ID = 1, 2, 3
 
 
-@njit(cache=True, fastmath={"contract", "arcp"}, error_model="numpy")
+@njit(cache=True, error_model="numpy")
 def update(props, F0, F1, dt, h_old, h_new, sig, work):
     F = F1
     c10, c01, c20, c30 = props[1], props[2], props[3], props[4]

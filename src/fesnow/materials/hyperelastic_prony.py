@@ -34,7 +34,7 @@ KEYS = (("prony_g", "prony_tau_s"), ("prony_g2", "prony_tau2_s"), ("prony_g3", "
 _VI = ((0, 3, 5), (3, 1, 4), (5, 4, 2))  # Voigt index of (i, j)
 
 
-@njit(cache=True, fastmath={"contract", "arcp"}, error_model="numpy")
+@njit(cache=True, error_model="numpy")
 def update(props, F0, F1, dt, h_old, h_new, sig, work):
     c = he.update(props, F0, F1, dt, h_old, h_new, sig, work)
     gsum = props[NBASE] + props[NBASE + 2] + props[NBASE + 4]
