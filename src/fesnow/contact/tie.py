@@ -101,7 +101,6 @@ def _slave_velocities(slaves, ptr, col, w, idx, mass, u, v, fext, fint, g, bc_ma
             bc_vel[idx[k, d]] = (t - u[s, d]) / dt
 
 
-
 class Tie(ForceTerm, Constraint):
     """A tie between slave nodes and master nodes with CSR weights; a force term (the force transfer,
     after the contact terms) and a constraint (the slave velocities, after the rigid bodies)."""
@@ -261,9 +260,6 @@ class Tie(ForceTerm, Constraint):
         if self.n_rot:
             _rot_velocities(self.pptr, self.pcol, self.Jinv, self.xc, solver.model.X, s.u, s.v, solver.mass, s.fext,
                             s.fint, d.g_now, d.u.map, d.u.vel, d.alpha, s.dt_prev, dt, restart, self.ridx, d.rot.vel)
-
-    def energy(self) -> float:
-        return 0.0
 
     def history(self) -> dict:
         return {}
