@@ -7,7 +7,9 @@ import numpy as np
 
 from fesnow.build.interactions import build_interactions
 from fesnow.contact import kernels as ck
+from fesnow.contact.pair import NodeFacePair, NodeShapePair
 from fesnow.names import RIGID_DOFS
+from fesnow.rigid.group import RigidGroup
 
 from .drive import stage_drive
 
@@ -23,7 +25,7 @@ def check_report(case, solver) -> list[str]:
     lines = []
     dt_el = min(float(bs["dte"].min()) for bs in solver.state.blocks) if solver.state.blocks else np.inf
     for b in inter.bodies:
-        if getattr(b, "kind", "") == "rigid_group":
+        if isinstance(b, RigidGroup):
             lines += check_lines(b, solver, dt_el)
             continue
         M, S, J = b.mass_properties(solver)
@@ -38,7 +40,7 @@ def check_report(case, solver) -> list[str]:
                 note += " (does not limit: the nodes it holds bring their own mass)"
         if (b.drive_kind[:3] == 0).any() and M > 0 and np.isfinite(dt_el):
             for p in inter.pairs:  # contact springs on the body's analytic surfaces
-                if getattr(p, "body", None) is not b:
+                if not isinstance(p, NodeShapePair) or p.body is not b:
                     continue
                 k1 = _typical_spring(p, solver, dt_el)
                 if k1 > 0:
@@ -50,7 +52,7 @@ def check_report(case, solver) -> list[str]:
         lines.append(f"  {b.kind} {b.name!r}: {b.nodes.size} node(s), {len(b.shapes)} analytic surface(s), "
                      f"mass {M:.4g} kg, free dofs in stage 1: {','.join(free) or 'none'}{note}")
     for p in inter.pairs:
-        what = (f"{p.master.nf} master faces" if hasattr(p, "master") else
+        what = (f"{p.master.nf} master faces" if isinstance(p, NodeFacePair) else
                 f"{p.body.shapes[p.shape_index]['kind']} of {p.body.name!r}")
         fr = p.opts.friction_desc or {}
         lines.append(f"  contact {p.name!r}: {p.slaves.size} slave nodes vs {what}, penalty {p.opts.rule} "
@@ -58,7 +60,7 @@ def check_report(case, solver) -> list[str]:
                      f"friction {fr.get('law', 'coulomb')} "
                      + ", ".join(f"{k} {v:g}" for k, v in fr.items() if k != "law"))
     for t in inter.ties:
-        rot = f", {t.n_rot} with rotations (master patch spin)" if getattr(t, "n_rot", 0) else ""
+        rot = f", {t.n_rot} with rotations (master patch spin)" if t.n_rot else ""
         lines.append(f"  tie {t.name!r}: {t.n_tied} slave nodes{rot}")
     return lines
 
