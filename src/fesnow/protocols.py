@@ -21,3 +21,10 @@ def missing(obj, protocol) -> list[str]:
 
 def implements(obj, protocol) -> bool:
     return not missing(obj, protocol)
+
+
+def require(obj, protocol, what: str) -> None:
+    """Raise TypeError "<what> lacks [...] (<module>)" if ``obj`` lacks methods of ``protocol``."""
+    lacks = missing(obj, protocol)
+    if lacks:
+        raise TypeError(f"{what} lacks {lacks} ({protocol.__module__})")

@@ -21,7 +21,7 @@ from __future__ import annotations
 import math
 from typing import Protocol
 
-from fesnow.protocols import missing
+from fesnow.protocols import require
 
 
 class ForceTerm(Protocol):
@@ -57,7 +57,4 @@ class Monitor(Protocol):
 
 def check(obj, protocol) -> None:
     """Raise TypeError naming the methods of ``protocol`` that ``obj`` lacks."""
-    lacks = missing(obj, protocol)
-    if lacks:
-        raise TypeError(f"{type(obj).__name__} attached as a {protocol.__name__} lacks {lacks} "
-                        "(fesnow.explicit.protocol)")
+    require(obj, protocol, f"{type(obj).__name__} attached as a {protocol.__name__}")

@@ -17,7 +17,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from fesnow.protocols import missing
+from fesnow.protocols import require
 
 
 @dataclass
@@ -59,6 +59,4 @@ class StageHook(Protocol):
 
 def check_hook(hook) -> None:
     """Raise TypeError naming the ``StageHook`` methods that ``hook`` lacks."""
-    lacks = missing(hook, StageHook)
-    if lacks:
-        raise TypeError(f"stage hook {type(hook).__name__} lacks {lacks} (fesnow.run.hooks)")
+    require(hook, StageHook, f"stage hook {type(hook).__name__}")
