@@ -83,11 +83,11 @@ def _wheel(tmp_path, mpm: bool, h: float) -> dict:
     from fesnow.build import validate_case
     from fesnow.io.history import read_history
     tmp_path.mkdir(parents=True, exist_ok=True)
-    raw = tp.raw_case(tmp_path, cleats=False, slip=None)
+    raw = tp.raw_case(tmp_path, cleats=False, slip=None, width=0.06)  # the 60 mm strip these figures are of
     if mpm:
         inc = raw["mesh"]["include"]
-        raw["mesh"] = {"generator": "box", "size_m": [0.55, tp.WIDTH, 0.06], "origin_m": [-0.275, -tp.WIDTH / 2, -0.06],
-                       "divisions": [round(0.55 / h), max(1, round(tp.WIDTH / h)), round(0.06 / h)], "include": inc}
+        raw["mesh"] = {"generator": "box", "size_m": [0.55, 0.06, 0.06], "origin_m": [-0.275, -0.03, -0.06],
+                       "divisions": [round(0.55 / h), max(1, round(0.06 / h)), round(0.06 / h)], "include": inc}
         raw["part"] = [{"name": "snow", "elements": "all", "material": "snow", "formulation": "MPM",
                         "mpm": {"cell_m": h, "walls": {"z-": "stick"}}}]
         raw["contact"][0].update(slave="snow", penalty_scale=1.0, stability_cap=2.0)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -302,3 +303,117 @@ def test_road_agreement_flags_a_difference_beyond_the_scatter():
     far = agreement(a, free_rolling_summary({**w, "mean_RR_Fz": 0.002}), 183.8, 183.3)
     assert not far["agree"] and not far["channels"]["RR_Fz"]["agree"] and far["channels"]["Fz_N"]["agree"]
     assert not agreement(a, b, 183.8 * 1.03, 183.8)["agree"]
+
+
+# --------------------------------------------------------------------------- steady points of a sweep
+def _ar1(n, rho, sd, rng):
+    e = rng.standard_normal(n) * sd * math.sqrt(1.0 - rho * rho)
+    y = np.empty(n)
+    y[0] = rng.standard_normal() * sd
+    for i in range(1, n):
+        y[i] = rho * y[i - 1] + e[i]
+    return y
+
+
+def _sweep_point(root, h, studs, slip, gain, seed):
+    """One synthetic point of a steady-slip sweep, ``root/runs/<h>``: a 'slip' stage whose window (the
+    last 60 of 100 samples) has H/Fz = gain * non_studded(slip) plus AR(1) noise (rho 0.6)."""
+    d = root / "runs" / h
+    (d / "stages" / "slip").mkdir(parents=True)
+    rng = np.random.default_rng(seed)
+    t = np.linspace(0.0, 0.28, 100)
+    mu = gain * non_studded(slip) + _ar1(100, 0.6, 0.01, rng)
+    dp = mu - 0.2 + _ar1(100, 0.6, 0.01, rng)
+    rows = [{"time_s": t[i], "slip": slip, "V_mps": 2.5, "omega_radps": 7.0, "r_e_m": R_E, "Fx_N": mu[i] * FZ,
+             "Fz_N": FZ, "DP_N": dp[i] * FZ, "RR_N": (mu[i] - dp[i]) * FZ, "My_Nm": mu[i] * FZ * R_E,
+             "sinkage_m": 0.07, "contact_area_m2": 0.03, "Fx_Fz": mu[i], "DP_Fz": dp[i], "RR_Fz": mu[i] - dp[i],
+             "axle_check_N": dp[i] * FZ} for i in range(100)]
+    _write_csv(d / "stages" / "slip" / "traction.csv", rows)
+    st = {"name": "slip", "status": "completed", "steps": 28000, "wall_s": 900.0,
+          "wheel": {"mode": "steady_slip", "measure_window_s": [float(t[40]), float(t[-1])], "studs": studs}}
+    built = "none" if studs == "none" else "retracted"  # as the steady study builds them (extended later)
+    (d / "run.json").write_text(json.dumps({"status": "completed", "synthetic": True, "tire_preset": "coarse",
+                                            "studs": built, "stages": [st]}))
+    return d
+
+
+@pytest.mark.parametrize("gain", [1.3, 1.0])
+def test_sweep_points_merge_and_compare_point_by_point(tmp_path, gain):
+    """The points of one steady-slip sweep merge into one series per tire, and the report compares the
+    two tires point by point: the studded/non-studded ratio interval covers the true gain and the
+    difference interval excludes 0 for a 30 % gain; with no gain (the negative control) the difference
+    interval holds 0 at every point."""
+    root = tmp_path / "steady"
+    root.mkdir()
+    (root / "sweep.json").write_text("{}")
+    slips = [-0.2, -0.1, 0.1, 0.2, 0.5]
+    dirs = [_sweep_point(root, f"n{i}", "none", s, 1.0, 10 + i) for i, s in enumerate(slips)]
+    dirs += [_sweep_point(root, f"e{i}", "extended", s, gain, 20 + i) for i, s in enumerate(slips)]
+    summ = build_report(dirs, tmp_path / "rep", plots_on=False)
+    assert {"steady/steady_none", "steady/steady_extended"} <= set(summ["series"])
+    assert not any(k.startswith(("n0/", "e0/")) for k in summ["series"])  # merged, not one per run
+    pair = next(p for p in summ["pairs"] if p["studded"] == "steady/steady_extended")
+    pts = pair["points"]
+    assert [round(p["slip"], 3) for p in pts] == slips
+    for p in pts:
+        h = p["Fx_Fz"]
+        lo, hi = h["difference_ci95"]
+        if gain == 1.0:
+            assert lo < 0.0 < hi
+        else:
+            assert h["ratio_ci95"][0] < gain < h["ratio_ci95"][1]
+            assert lo > 0.0 if h["non_studded"] > 0 else hi < 0.0
+    assert summ["runs"]["e0"]["series"] == ["steady/steady_extended"]
+    assert all(p["Fx_Fz"]["steady"] for p in pts)  # stationary noise: no window drifts
+
+
+def test_a_drifting_window_is_not_steady_and_its_interval_widens():
+    """A window whose H/Fz rises by 0.05 over it is reported as a trend (not steady), and its interval
+    is wider than the same noise's without the trend, which is steady."""
+    from fesnow.report.points import window_stats
+    rng = np.random.default_rng(3)
+    t = np.linspace(0.2, 0.28, 41)
+    noise = _ar1(41, 0.5, 0.005, rng)
+    flat = window_stats({"slip": np.full(41, 0.2), "time_s": t, "Fx_Fz": 0.25 + noise}, "s", "r")["Fx_Fz"]
+    drift = window_stats({"slip": np.full(41, 0.2), "time_s": t,
+                          "Fx_Fz": 0.25 + 0.05 * (t - 0.2) / 0.08 + noise}, "s", "r")["Fx_Fz"]
+    assert flat["steady"] and abs(flat["trend"]) < 0.01
+    assert not drift["steady"] and drift["trend"] == pytest.approx(0.05, abs=0.01)
+    assert drift["se"] > 2.0 * flat["se"]
+
+
+def test_window_mean_interval_covers_with_serial_correlation():
+    """The window mean's 95 % interval (report.points) covers the true mean of AR(1) noise (rho 0.7) in
+    about 95 % of windows, and Fieller's ratio interval covers the true ratio; the plain sd/sqrt(n)
+    interval, which ignores the correlation (the negative control), covers far less often."""
+    from fesnow.report.points import _fieller, _tq, window_stats
+    rng = np.random.default_rng(5)
+    hit = naive = ratio_hit = 0
+    N = 400
+    for _ in range(N):
+        a = window_stats({"slip": np.zeros(80), "Fx_Fz": 0.3 + _ar1(80, 0.7, 0.02, rng)}, "s", "r")["Fx_Fz"]
+        b = window_stats({"slip": np.zeros(80), "Fx_Fz": 0.2 + _ar1(80, 0.7, 0.02, rng)}, "s", "r")["Fx_Fz"]
+        q = _tq(a, b)
+        hit += abs(a["mean"] - 0.3) <= q * a["se"]
+        naive += abs(a["mean"] - 0.3) <= 1.96 * a["se"] * math.sqrt(a["n_eff"] / 80)
+        ci = _fieller(a, b, q)
+        ratio_hit += ci is not None and ci[0] <= 1.5 <= ci[1]
+    assert 0.90 <= hit / N <= 0.99
+    assert 0.90 <= ratio_hit / N <= 0.995
+    assert naive / N < 0.80
+
+
+def test_health_flags_an_unsettled_window():
+    """A steady window whose load is 3 % off the set load, a torque-free window whose V/omega drifts
+    1.5 %, or a window whose H/Fz changes by 0.05 is flagged in the health table; 1 %, 0.6 % and 0.01
+    (the tolerances are 2 %, 1 % and 0.02) are not."""
+    from fesnow.report.data import RunData, health_rows
+    st = [{"name": "slip", "status": "completed", "wheel": {"mode": "steady_slip", "load_error": 0.03}},
+          {"name": "run_in", "status": "completed", "wheel": {"mode": "free_rolling", "load_error": 0.01,
+                                                              "V_omega_drift": 0.015}},
+          {"name": "ok", "status": "completed", "wheel": {"mode": "free_rolling", "load_error": 0.01,
+                                                          "V_omega_drift": 0.006, "H_Fz_drift": 0.01}},
+          {"name": "brake", "status": "completed", "wheel": {"mode": "steady_slip", "load_error": 0.01,
+                                                             "H_Fz_drift": -0.05}}]
+    rows = {r["stage"]: r["flags"] for r in health_rows(RunData(Path("x"), "x", {"stages": st}))}
+    assert rows == {"slip": "load off", "run_in": "V/omega drifting", "ok": "", "brake": "H drifting"}

@@ -234,6 +234,11 @@ def test_sweep_on_two_workers_equals_each_case_alone(tmp_path):
     # a new point in the same directory runs alone; the old ones are skipped
     more = run_sweep(BLOCK, pts + [{TOP: -0.0025}], out, workers=1, fixed=TINY, progress=False)
     assert more.n_run == 1 and more.n_skipped == 5
+    # a lone new point whose first stage is a completed prefix on disk starts from it (runs no prefix)
+    lone = {TOP: -0.002, "stage.release.duration_s": 0.004}
+    last = run_sweep(BLOCK, pts + [{TOP: -0.0025}, lone], out, workers=1, fixed=TINY, progress=False)
+    assert last.n_run == 1 and last.n_prefixes == 0
+    assert read_results(out)["shared_stages"].iloc[-1] == 1
 
 
 def test_invalid_value_fails_before_any_point_runs(tmp_path):
@@ -338,3 +343,14 @@ def test_sweep_refuses_a_point_beyond_the_step_budget():
     assert len(resolve_points(base, None, [{}])) == 1
     with pytest.raises(SweepError, match=r"stage.press.duration_s.*more than the limit"):
         resolve_points(base, None, [{"stage.press.duration_s": 1e300}])
+
+
+def test_warm_up_runs_a_quasi_static_stage_that_cannot_converge_in_one_step():
+    """The numba warm-up runs each stage for 1 ns; a quasi-static stage (the block's compress, without
+    allow_unconverged) cannot converge in that time, and that must not stop the sweep before any point
+    runs (it did: the steady-slip study's inflate stage)."""
+    from fesnow.sweep.cluster import warm_numba_cache
+    raw = base_raw()
+    raw["mesh"]["divisions"] = [2, 2, 2]
+    assert not raw["stage"][0].get("allow_unconverged")
+    assert warm_numba_cache(raw, BLOCK) > 0.0

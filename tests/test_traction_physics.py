@@ -20,15 +20,20 @@ from fesnow.build import validate_case
 from fesnow.io.history import read_history
 from fesnow.io.mesh_import import write_mesh
 
-R, WIDTH, CLEAT_H = 0.15, 0.06, 0.012
+R, CLEAT_H = 0.15, 0.012
+#: a plane-strain strip two 10 mm elements wide: load, mass, inertia and damping per unit width are those
+#: of a 60 mm wheel under 200 N (the per-width dynamics are the same; a third of the elements)
+WIDTH = 0.02
 MU = 0.3
-LOAD = 200.0
+LOAD_PER_M = 200.0 / 0.06
+LOAD = LOAD_PER_M * WIDTH
 
 
-def wheel_facets(n_seg: int = 72, cleat_every: int = 6, height: float = CLEAT_H, n_lat: int = 2):
+def wheel_facets(n_seg: int = 72, cleat_every: int = 6, height: float = CLEAT_H, n_lat: int = 2,
+                 width: float = WIDTH):
     """Outward R3D4 facets of a rigid wheel about the y axis: a cylinder of radius R with a transverse
     cleat (one segment wide, ``height`` high) on every ``cleat_every``-th segment (none when 0); the
-    profile is extruded over y in [-WIDTH/2, WIDTH/2] without end caps (the bed is as wide as the wheel)."""
+    profile is extruded over y in [-width/2, width/2] without end caps (the bed is as wide as the wheel)."""
     th = np.linspace(0.0, 2.0 * math.pi, n_seg + 1)[:-1]
     prof = []
     for k in range(n_seg):
@@ -38,7 +43,7 @@ def wheel_facets(n_seg: int = 72, cleat_every: int = 6, height: float = CLEAT_H,
     r = np.array([p[0] for p in prof])
     a = np.array([p[1] for p in prof])
     P = np.column_stack([r * np.cos(a), r * np.sin(a)])  # (x, z)
-    ys = np.linspace(-WIDTH / 2, WIDTH / 2, n_lat + 1)
+    ys = np.linspace(-width / 2, width / 2, n_lat + 1)
     npf = len(P)
     X = np.array([[x, y, z] for y in ys for x, z in P])
     quads = []
@@ -55,14 +60,16 @@ def wheel_facets(n_seg: int = 72, cleat_every: int = 6, height: float = CLEAT_H,
     return X, quads
 
 
-def raw_case(tmp_path, cleats: bool, slip: float | None, T: float = 0.22) -> dict:
-    """The case dictionary (not yet validated): the wheel's facets written to tmp_path/wheel.inp."""
-    X, q = wheel_facets(cleat_every=6 if cleats else 0)
+def raw_case(tmp_path, cleats: bool, slip: float | None, T: float = 0.22, width: float = WIDTH) -> dict:
+    """The case dictionary (not yet validated): the wheel's facets written to tmp_path/wheel.inp; load,
+    mass, inertia and damping in proportion to ``width`` (those of a 60 mm wheel under 200 N per metre)."""
+    k = width / 0.06
+    X, q = wheel_facets(cleat_every=6 if cleats else 0, width=width)
     z0 = R + (CLEAT_H if cleats else 0.0) + 0.001  # the lowest point 1 mm above the snow
     X = X + np.array([0.0, 0.0, z0])
     write_mesh(tmp_path / "wheel.inp", X, [("quad", q, "WHEEL")], abaqus_types=["R3D4"])
-    bed = {"generator": "snow_bed", "length_m": 0.55, "width_m": WIDTH, "depth_m": 0.06,
-           "band_width_m": WIDTH, "fine_m": 0.01, "coarse_m": 0.01, "fine_depth_m": 0.06}
+    bed = {"generator": "snow_bed", "length_m": 0.55, "width_m": width, "depth_m": 0.06,
+           "band_width_m": width, "fine_m": 0.01, "coarse_m": 0.01, "fine_depth_m": 0.06}
     fixed = [{"set": "bottom", "dof": ["x", "y", "z"], "type": "fixed"},
              {"set": "ymin", "dof": ["y"], "type": "fixed"},
              {"set": "ymax", "dof": ["y"], "type": "fixed"},
@@ -74,8 +81,8 @@ def raw_case(tmp_path, cleats: bool, slip: float | None, T: float = 0.22) -> dic
         "materials": {"snow": {"law": "drucker_prager_cap", "preset": "thesis_fresh_snow"}},
         "part": [{"name": "snow", "elements": "all", "material": "snow",
                   "erosion": {"max_density_kgpm3": 917.0, "min_jacobian": 0.05}}],
-        "rigid_body": [{"name": "wheel", "reference_m": [-0.15, 0.0, z0], "facets": "w_WHEEL", "mass_kg": 5.0,
-                        "inertia_kgm2": [0.06, 0.06, 0.06]}],
+        "rigid_body": [{"name": "wheel", "reference_m": [-0.15, 0.0, z0], "facets": "w_WHEEL",
+                        "mass_kg": 5.0 * k, "inertia_kgm2": [0.06 * k] * 3}],
         "contact": [{"name": "wheel_snow", "slave": "top", "master": "wheel",
                      "friction": {"law": "coulomb", "mu": MU}}],
         "wheel": {"body": "wheel", "tire_parts": [], "ground_contacts": ["wheel_snow"], "r_e_m": R,
@@ -83,7 +90,8 @@ def raw_case(tmp_path, cleats: bool, slip: float | None, T: float = 0.22) -> dic
         "stage": [{"name": "roll", "kind": "dynamic", "duration_s": T, "bc": fixed,
                    "wheel": ({"mode": "steady_slip", "slip": slip, "ramp_s": 0.03} if slip is not None else
                              {"mode": "free_rolling", "sinkage": True})
-                   | {"speed_mps": 1.0, "vertical_load_N": LOAD, "vertical_damping_Ns_per_m": 300.0, "measure_s": 0.08},
+                   | {"speed_mps": 1.0, "vertical_load_N": LOAD_PER_M * width,
+                      "vertical_damping_Ns_per_m": 300.0 * k, "measure_s": 0.08},
                    "output": {"history_points": 110, "field_frames": 1}}],
         "solver": {"energy_error_limit": 0.5},
     }

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import copy
 import csv
+import math
 
 import numpy as np
 import pytest
@@ -208,3 +209,9 @@ def test_staged_tire_on_road_writes_the_wheel_records(tmp_path):
     assert tr["omega_radps"][-1] == pytest.approx(6.0 * tm / 3e-3, rel=0.02)
     assert (tmp_path / "stages/roll/footprint.npz").exists()
     assert res[2].health["added_axle_inertia_kgm2"] >= 0.0
+    # a load stage that measured no radius (NaN) is not a source of r_e: the next one is used, not NaN
+    # (a NaN r_e once set every tire velocity to NaN at the start of a rolling stage)
+    bad = copy.deepcopy(res)
+    bad[1].wheel["loaded_radius_m"] = math.nan
+    r, src = runner.hooks[0].r_e(bad, 3)
+    assert math.isfinite(r) and src == "unloaded radius"

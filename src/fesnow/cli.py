@@ -151,6 +151,7 @@ def _run_several(args) -> int:
     from fesnow.build import check_step_budget, load_case
     from fesnow.build.model import build_model
     from fesnow.run.side_by_side import run_side_by_side
+    from fesnow.wheel.travel import check_bed_length
     if args.resume:
         raise BadInput("--resume takes one run directory, not several cases")
     outs = args.out or [str(Path("runs") / Path(c).stem) for c in args.case]
@@ -165,7 +166,10 @@ def _run_several(args) -> int:
         if Path(o).exists() and not Path(o).is_dir():
             raise BadInput(f"--out {o}: exists and is not a directory")
         case = load_case(c)  # every case valid before any of them starts
-        check_step_budget(case, build_model(case))
+        model = build_model(case)
+        check_step_budget(case, model)
+        if case.data.get("wheel"):
+            check_bed_length(case, model)
         stages.append(len(case.stages))
     import os
     jobs = args.jobs or min(len(args.case), os.cpu_count() or 1)

@@ -51,8 +51,8 @@ import numpy as np
 
 __all__ = [
     "TRACTION_COLUMNS", "OPTIONAL_COLUMNS", "CONTACT_PRESSURE_THRESHOLD_PA", "Resultants", "slip_ratio",
-    "contact_resultants", "contact_area", "traction_row", "effective_rolling_radius", "FootprintAccumulator",
-    "TractionRecorder",
+    "contact_resultants", "contact_area", "traction_row", "effective_rolling_radius", "window_trend",
+    "FootprintAccumulator", "TractionRecorder",
 ]
 
 TRACTION_COLUMNS = ("time_s", "slip", "V_mps", "omega_radps", "r_e_m", "Fx_N", "Fz_N", "DP_N", "RR_N",
@@ -157,6 +157,16 @@ def traction_row(time_s: float, res: Resultants, *, V: float, omega: float, r_e:
                 raise KeyError(f"extra column {k!r} clashes with a traction column")
             row[k] = float(v)
     return row
+
+
+def window_trend(t: np.ndarray, y: np.ndarray) -> float | None:
+    """The change of ``y`` over a measuring window: the slope of its least-squares straight line times
+    the window's length (None with fewer than 3 finite samples or no time span)."""
+    t, y = np.asarray(t, float), np.asarray(y, float)
+    ok = np.isfinite(t) & np.isfinite(y)
+    if ok.sum() < 3 or np.ptp(t[ok]) <= 0:
+        return None
+    return float(np.polyfit(t[ok], y[ok], 1)[0] * np.ptp(t[ok]))
 
 
 def effective_rolling_radius(history: Mapping[str, np.ndarray], window: tuple[float, float] | None = None,

@@ -11,7 +11,8 @@ import numpy as np
 from fesnow.io.atomic import atomic_write_json, atomic_write_text
 
 from . import plots
-from .data import HEALTH_COLUMNS, RunData, Series, health_rows, load_measured, load_run
+from .data import HEALTH_COLUMNS, RunData, Series, health_rows, load_measured, load_run, sweep_series
+from .points import STEADY_TREND, point_pairs
 from .fit import METHOD_TEXT
 from .summary import (SLIP_BANDS, agreement, band_ratios, fit_series, free_rolling_summary, loading_summary,
                       series_summary)
@@ -64,7 +65,7 @@ def build_report(run_dirs, out_dir, measured: str | Path | None = None, *, edf_m
             r.name = f"{r.name}_{i}"
             for s in r.series:
                 s.run = r.name
-    series = [s for r in runs for s in r.series]
+    series = sweep_series(runs)
     for s in series:
         _add_derived(s)
     synthetic = any(r.synthetic for r in runs)
@@ -86,6 +87,8 @@ def build_report(run_dirs, out_dir, measured: str | Path | None = None, *, edf_m
         p = {"studded": a.key, "non_studded": b.key, "same_run": a.run == b.run, "protocol": a.protocol}
         p.update(band_ratios(fits["Fx_Fz"][a.key], fits["Fx_Fz"][b.key]))  # on H (gross traction)
         p["drawbar_pull"] = band_ratios(fits["DP_Fz"][a.key], fits["DP_Fz"][b.key])
+        if a.protocol == "steady":
+            p["points"] = point_pairs(a.points, b.points)
         pairs.append(p)
 
     meas = load_measured(measured) if measured else []
@@ -127,9 +130,10 @@ def build_report(run_dirs, out_dir, measured: str | Path | None = None, *, edf_m
 
     runs_json = {}
     for r in runs:
-        rs = [summ_series[s.key] for s in r.series]
+        keys = [s.key for s in series if s.run == r.name or any(st.startswith(r.name + "/") for st in s.stages)]
+        rs = [summ_series[k] for k in keys]
         entry = {"path": str(r.path), "studded": r.info.get("studded"), "synthetic": r.synthetic,
-                 "tire_preset": r.info.get("tire_preset"), "series": [s.key for s in r.series]}
+                 "tire_preset": r.info.get("tire_preset"), "series": keys}
         if len(rs) == 1:  # the run's own numbers are its single series'
             for k in ("peak_traction_coeff", "peak_braking_coeff", "slip_at_peak", "slip_at_peak_braking",
                       "r_e_m"):
@@ -290,6 +294,19 @@ def _html(s: dict, figs, runs) -> str:
                 rows.append([p["studded"], p["non_studded"], ch] + [
                     f"{_fmt(r['ratio_studded_nonstudded'][b])} {_fmt(r['ratio_ci95'][b])}" for b in bands])
         parts.append(_table(["studded", "non-studded", "channel"] + bands, rows))
+        rows = [[p["studded"], p["non_studded"], q["slip"], c, q[c]["studded"], q[c]["non_studded"],
+                 f"{_fmt(q[c]['ratio'])} {_fmt(q[c]['ratio_ci95'])}",
+                 f"{_fmt(q[c]['difference'])} {_fmt(q[c]['difference_ci95'])}",
+                 f"{_fmt(q[c]['trend_studded'])} / {_fmt(q[c]['trend_non_studded'])}", q[c]["steady"]]
+                for p in s["pairs"] for q in p.get("points", []) for c in ("Fx_Fz", "DP_Fz") if c in q]
+        if rows:
+            parts.append("<p>Steady slip, point by point: the measuring windows' means (95 % intervals of "
+                         "the window noise, serial correlation allowed for; a ratio's interval is Fieller's, '-' where the non-studded mean's interval "
+                         f"holds zero). A window whose fit changes the coefficient by more than {STEADY_TREND:g} "
+                         "is not steady: its mean depends on where the window lies.</p>")
+            parts.append(_table(["studded", "non-studded", "slip", "channel", "studded mean",
+                                 "non-studded mean", "ratio [95 %]", "difference [95 %]",
+                                 "trend over the window (studded / non-studded)", "both steady"], rows))
     if s["loading"]:
         parts.append("<h2>Loading on the rigid road</h2>")
         rows = [[k, v["max_load_N"], v["deflection_at_load_mm"], v["secant_stiffness_N_per_mm"],

@@ -29,7 +29,9 @@ import numpy as np
 
 from fesnow.io.history import read_history
 
-__all__ = ["Series", "RunData", "load_run", "is_studded", "load_measured", "health_rows"]
+from .points import STEADY_TREND, window_stats
+
+__all__ = ["Series", "RunData", "load_run", "is_studded", "load_measured", "health_rows", "sweep_series"]
 
 #: a stage whose slip varies less than this is one point of a steady-slip sweep
 STEADY_SLIP_SPAN = 0.05
@@ -49,6 +51,7 @@ class Series:
     footprint: dict | None = None
     protocol: str = "sweep"  # "sweep" (the thesis's transient) or "steady" (steady-slip windows)
     studs: str = ""  # "none", "retracted" or "extended" where known
+    points: list[dict] = field(default_factory=list)  # steady: each point's window (report.points)
 
     @property
     def key(self) -> str:
@@ -74,16 +77,22 @@ class RunData:
 _NON = re.compile(r"(non|un|no)[-_ ]?stud", re.I)
 
 
+def _stage_studs(si: dict) -> str:
+    """A stage's ``studs`` in run.json, else its wheel summary's (the studs' state at the stage's end)."""
+    return str(si.get("studs", (si.get("wheel") or {}).get("studs", ""))).lower()
+
+
 def is_studded(stage_name: str, stage_info: dict | None, run_info: dict) -> bool:
     """Whether a stage's tire counts as studded, in this order: the stage's own ``studded`` (or
-    ``studs`` = "extended"/"retracted"/"none") in run.json; the stage name ("extended" -> studded,
+    ``studs`` = "extended"/"retracted"/"none", or the wheel summary's ``studs``: the state at the stage's
+    end) in run.json; the stage name ("extended" -> studded,
     "retracted"/"non-studded"/"unstudded" -> not); the run's top-level ``studded``; the stage name
     containing "studded"; otherwise not studded. Retracted studs (flush with the tread) count as the
     non-studded side of the comparison, as in the thesis's stage 5 vs 6."""
     si = stage_info or {}
     if isinstance(si.get("studded"), bool):
         return si["studded"]
-    studs = str(si.get("studs", "")).lower()
+    studs = _stage_studs(si)
     if studs in ("extended", "retracted", "none"):
         return studs == "extended"
     n = stage_name.lower()
@@ -198,15 +207,41 @@ def load_run(path: str | Path) -> RunData:
             kind, "studded" if studded else "non-studded")
         nm = f"steady_{kind or ('studded' if studded else 'non_studded')}"
         run.series.append(Series(run.name, nm, studded, f"steady slip, {what}", data, [s for s, _ in items],
-                                 _re(data, info), None, "steady", kind))
+                                 _re(data, info), None, "steady", kind,
+                                 [window_stats(t, s, run.name) for s, t in items]))
     return run
 
 
+def sweep_series(runs: list[RunData]) -> list[Series]:
+    """All series of ``runs``, with the steady-slip points of one sweep merged per tire: runs that are
+    points of a ``fesnow sweep`` (``<sweep>/runs/<hash>``, ``<sweep>/sweep.json`` beside) give one steady
+    series per (sweep, studs, tire preset), named ``<sweep>/steady_<studs>``, whose stages are
+    ``<hash>/<stage>``. Other series are kept as they are."""
+    out: list[Series] = []
+    groups: dict[tuple, list[Series]] = {}
+    for r in runs:
+        sweep = r.path.parent.parent if r.path.parent.name == "runs" else None
+        for s in r.series:
+            if s.protocol == "steady" and sweep is not None and (sweep / "sweep.json").exists():
+                groups.setdefault((sweep.name, s.studs, s.studded, r.info.get("tire_preset")), []).append(s)
+            else:
+                out.append(s)
+    for (sweep, kind, studded, _), items in groups.items():
+        cols = set.intersection(*(set(s.data) for s in items))
+        data = {c: np.concatenate([s.data[c] for s in items]) for c in cols}
+        stages = [f"{s.run}/{st}" for s in items for st in s.stages]
+        out.append(Series(sweep, f"steady_{kind or ('studded' if studded else 'non_studded')}", studded,
+                          items[0].label, data, stages, float(np.nanmedian([s.r_e_m for s in items])), None,
+                          "steady", kind, [p for s in items for p in s.points]))
+    return out
+
+
 def stud_kind(stage_name: str, stage_info: dict | None, run_info: dict) -> str:
-    """"none", "retracted" or "extended": the stage's own ``studs`` in run.json, else the run's tire
+    """"none", "retracted" or "extended": the stage's own ``studs`` in run.json (or its wheel summary's:
+    the studs' state at the stage's end, fesnow.wheel), else the run's tire
     (``studs`` = "none" in run.json: a tire without studs), else the stage name; "" when unknown."""
     si = stage_info or {}
-    studs = str(si.get("studs", "")).lower()
+    studs = _stage_studs(si)
     if studs in ("extended", "retracted", "none"):
         return studs
     if str(run_info.get("studs", "")).lower() == "none":
@@ -277,7 +312,12 @@ def load_measured(path: str | Path) -> list[dict]:
 # --------------------------------------------------------------------------- health
 HEALTH_COLUMNS = ("stage", "status", "kind", "steps", "wall_s", "energy_error", "hourglass_share",
                   "added_mass_kg", "added_axle_inertia_kgm2", "max_penetration_m", "ke_ie_end",
-                  "eroded_mass_kg")
+                  "eroded_mass_kg", "load_error", "V_omega_drift", "H_Fz_drift")
+
+#: a wheel stage's measuring window is unsettled beyond these (issue 11's steady-slip protocol): the mean
+#: load against the set load, and the drift of V/omega over a torque-free window
+LOAD_ERROR_LIMIT = 0.02
+DRIFT_LIMIT = 0.01
 
 
 def _num(v) -> float:
@@ -350,6 +390,9 @@ def health_rows(run: RunData) -> list[dict]:
             "ke_ie_end": ke if qs else math.nan,
             "eroded_mass_kg": _first(h, "eroded_mass_kg") if "eroded_mass_kg" in h
             else _hist_last(hist, "eroded_mass_kg"),
+            "load_error": _num((s.get("wheel") or {}).get("load_error")),
+            "V_omega_drift": _num((s.get("wheel") or {}).get("V_omega_drift")),
+            "H_Fz_drift": _num((s.get("wheel") or {}).get("H_Fz_drift")),
         }
         if not math.isfinite(row["hourglass_share"]) and hist and "E_hg" in hist and "E_int" in hist:
             ei = _hist_last(hist, "E_int")
@@ -364,6 +407,12 @@ def health_rows(run: RunData) -> list[dict]:
             flags.append("not relaxed")
         if c.get("converged") is False:
             flags.append("not converged")
+        if row["load_error"] > LOAD_ERROR_LIMIT:
+            flags.append("load off")
+        if row["V_omega_drift"] > DRIFT_LIMIT:
+            flags.append("V/omega drifting")
+        if abs(row["H_Fz_drift"]) > STEADY_TREND:
+            flags.append("H drifting")
         row["flags"] = ", ".join(flags)
         out.append(row)
     return out

@@ -91,6 +91,7 @@ class StageRunner:
         self.first_checkpoint = (sv["first_checkpoint_s"], sv["first_checkpoint_steps"])  # wall s, steps
         self.solver.stop_on_inverted = sv["inverted_corners"] == "stop"  # element health (solver.py)
         self.energy_limit = sv["energy_error_limit"]
+        self.steps_per_stage: int | None = None  # a stage ends after this many steps (the sweep's warm-up)
         rules = [ErosionRule(i, **p["erosion"]) for i, p in enumerate(case.data["part"])
                  if p.get("erosion") is not None]
         self.erosion = Erosion(rules) if rules else None
@@ -365,6 +366,8 @@ class StageRunner:
                         break
                 if pbar is not None and st.step % 50 == 0:
                     pbar.update(st.t)
+                if self.steps_per_stage is not None and st.step - steps0 >= self.steps_per_stage:
+                    break
                 if self._stop_signal is not None or (stop_after_steps is not None
                                                      and st.step - steps0 >= stop_after_steps):
                     res.wall_s = _time.perf_counter() - wall0

@@ -6,7 +6,7 @@ nanny before the process is spawned (so before numba is imported). The scheduler
 workers listen on 127.0.0.1 only, and so does the scheduler's HTTP server (the dashboard when bokeh
 is installed): on 127.0.0.1:8787 when asked for, else on a free port.
 
-The kernels are ``@njit(cache=True)``: :func:`warm_numba_cache` runs one step of each stage of a
+The kernels are ``@njit(cache=True)``: :func:`warm_numba_cache` runs two steps of each stage of a
 case in this process before any worker starts, so the on-disk cache (``__pycache__``) holds every
 kernel the sweep uses and each worker loads it instead of compiling.
 """
@@ -96,10 +96,11 @@ def cluster_addresses(client) -> list[str]:
     return addrs
 
 
-def warm_numba_cache(raw: dict, base_path=None) -> float:
-    """Run every stage of the case ``raw`` for one step (durations cut to 1 ns) through the
-    StageRunner, into a temporary directory, so that each jitted kernel a run uses (forces, drive,
-    output fields, state I/O) is compiled into the on-disk cache. Returns the seconds spent."""
+def warm_numba_cache(raw: dict, base_path=None, steps: int = 2) -> float:
+    """Run every stage of the case ``raw`` for ``steps`` steps (its drive, durations and outputs as
+    they are: a cut duration would turn every ramp into a jump) through the StageRunner, into a
+    temporary directory, so that each jitted kernel a run uses (forces, drive, output fields, state
+    I/O) is compiled into the on-disk cache. Returns the seconds spent."""
     import copy
     import shutil
     import tempfile
@@ -110,18 +111,14 @@ def warm_numba_cache(raw: dict, base_path=None) -> float:
     t0 = time.perf_counter()
     raw = copy.deepcopy(raw)
     for st in raw["stage"]:
-        st["duration_s"] = 1e-9
-        st["max_duration_s"] = 1e-9
-        st.setdefault("relaxation", {})["min_time_s"] = 0.0
-        out = st.setdefault("output", {})
-        out.pop("field_interval_s", None)
-        out.pop("history_interval_s", None)
-        out["field_frames"], out["history_points"] = 1, 1
+        st["allow_unconverged"] = True  # a quasi-static stage cannot converge in a few steps
     raw.setdefault("solver", {})["energy_error_limit"] = 1e300
     case = validate_case(raw, base_path)
     tmp = tempfile.mkdtemp(prefix="fesnow-warm-")
     try:
-        StageRunner(case, tmp, progress=False).run()
+        runner = StageRunner(case, tmp, progress=False)
+        runner.steps_per_stage = steps
+        runner.run()
     except RunInterrupted:  # the runner's SIGINT/SIGTERM handler caught a Ctrl-C
         raise KeyboardInterrupt from None
     finally:

@@ -22,6 +22,7 @@ from fesnow.build import build_model, check_stage_references, check_step_budget,
 from fesnow.case.load import Case, read_raw_case
 from fesnow.errors import CaseError
 from fesnow.materials.base import MaterialError
+from fesnow.wheel.travel import check_bed_length
 
 from .keys import KeyPathError, apply_key
 from .spec import SweepError
@@ -151,10 +152,12 @@ def _describe(p: dict) -> str:
 
 
 def _check_refs(case: Case, model) -> None:
-    """The stage -> set/surface checks of build_model and the step budget (as ``fesnow run``), against an
-    already built model."""
+    """The stage -> set/surface checks of build_model, the step budget and the bed length (as ``fesnow
+    run``), against an already built model."""
     check_stage_references(case, model.node_sets, model.surfaces)
     check_step_budget(case, model)
+    if case.data.get("wheel"):
+        check_bed_length(case, model)  # as the run refuses it: a rolling stage that overruns its bed
 
 
 def resolve_points(base_raw: dict, base_path: Path | None, points: list[dict], fixed: dict | None = None,
@@ -216,9 +219,7 @@ def _check_models(points: list[ResolvedPoint], base_path) -> list[tuple[int, str
             try:
                 if model is None:
                     model = build_model(p.case)
-                    check_step_budget(p.case, model)
-                else:
-                    _check_refs(p.case, model)
+                _check_refs(p.case, model)
             except CaseError as e:
                 keys = _blame(str(e), p.params, p.canon, None, base_path)
                 who = f"key {keys[0]!r}" if len(keys) == 1 else (f"keys {keys}" if keys else "the combination")

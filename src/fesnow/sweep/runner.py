@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import time
 import uuid
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -24,8 +25,8 @@ from fesnow.io.atomic import atomic_write_json
 
 from .cluster import (cluster_addresses, kernel_signature, parent_numba_env, start_local_cluster, thread_plan,
                       warm_numba_cache)
-from .plan import plan_prefixes
-from .resolve import ResolvedPoint, read_base_case, resolve_points
+from .plan import Prefix, plan_prefixes
+from .resolve import ResolvedPoint, prefix_key, read_base_case, resolve_points
 from .results import TABLE_NAME, build_table, write_table
 from .spec import SweepError
 from .tasks import ATTEMPTS, POINT_RECORD, PREFIX_RECORD, read_record, run_point, run_prefix
@@ -103,8 +104,35 @@ def prepare_sweep(base_case, points, out_dir, *, fixed: dict | None = None, retr
         else:
             todo.append(h)
     prefixes, point_prefix = plan_prefixes([unique[h] for h in todo], min_points=min_shared)
+    _reuse_done_prefixes(out, unique, todo, prefixes, point_prefix)
     keys = list(dict.fromkeys(k for p in points for k in p))
     return SweepPlan(out, base_path, resolved, unique, records, todo, prefixes, point_prefix, keys)
+
+
+def _reuse_done_prefixes(out: Path, unique: dict, todo: list, prefixes: dict, point_prefix: dict) -> None:
+    """A point still to run starts from the deepest completed prefix on disk whose stages it shares, when
+    that is deeper than its planned one: a lone remaining point of an earlier sweep (or of another sweep
+    into the same directory) then reruns none of the stages already run."""
+    for h in todo:
+        p = unique[h]
+        have = prefixes[point_prefix[h]].depth if point_prefix.get(h) else 0
+        for k in range(len(p.case.stages) - 1, have, -1):
+            key = prefix_key(p.case, k)
+            rec = read_record(out / "prefixes" / key / PREFIX_RECORD)
+            if rec is not None and rec.get("hash") == key and rec.get("status") == "completed":
+                pr = prefixes.setdefault(key, Prefix(key, k, None, [], [st["name"] for st in p.case.stages[:k]],
+                                                      None, p.case.path))
+                pr.points.append(h)
+                point_prefix[h] = key
+                break
+    used = set()  # a planned prefix whose points all start deeper now is not run
+    for h in todo:
+        k = point_prefix.get(h)
+        while k is not None and k not in used:
+            used.add(k)
+            k = prefixes[k].parent
+    for k in [k for k in prefixes if k not in used]:
+        del prefixes[k]
 
 
 def _spec(kind: str, h: str, raw: dict, base_path, d: Path, threads) -> dict:
@@ -204,7 +232,11 @@ def _run_sweep(base_case, points, out_dir, scheduler, workers, threads, fixed, r
             sig = kernel_signature(plan.unique[h].case)
             if sig not in seen:
                 seen.add(sig)
-                warm_numba_cache(plan.unique[h].raw, plan.base_path)
+                try:
+                    warm_numba_cache(plan.unique[h].raw, plan.base_path)
+                except Exception as e:  # noqa: BLE001 - a speed-up only: the workers compile for themselves
+                    warnings.warn(f"numba warm-up of point {h} failed ({type(e).__name__}: {e}); the workers "
+                                  f"compile their kernels themselves", RuntimeWarning, stacklevel=2)
         timings["warm_s"] = time.perf_counter() - tw
 
     tc = time.perf_counter()

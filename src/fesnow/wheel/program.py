@@ -33,13 +33,16 @@ import numpy as np
 
 from fesnow.io.history import HistoryWriter
 from fesnow.rigid.body import S_REAC
+from fesnow.rigid.group import RigidGroup
 from fesnow.traction import CONTACT_PRESSURE_THRESHOLD_PA, FootprintAccumulator, Resultants, TractionRecorder, \
-    contact_area, effective_rolling_radius, slip_ratio, traction_row
+    contact_area, effective_rolling_radius, slip_ratio, traction_row, window_trend
 from fesnow.wheel.impulse import A_REAC, A_V, A_W, P_F, P_FNABS, P_FT, P_MC, ContactImpulse
 
 X_, Y_, Z_, RX, RY, RZ = range(6)
 SINKAGE_DEFAULT = {"load": False, "free_rolling": False, "press": True, "sweep": True, "steady_slip": True,
                    "hold": True}
+#: studs out by more than this count as extended (the thesis's extended pins: 2 mm)
+STUD_OUT_M = 1.0e-4
 
 
 def rider_momentum(b) -> np.ndarray:
@@ -109,15 +112,17 @@ class WheelProgram:
         """Effective rolling radius for stage i: the latest completed free-rolling stage, else
         ``[wheel].r_e_m``, else the loaded radius of a load stage, else the unloaded radius."""
         done = [r for r in results[:i] if r.status == "completed"]
-        for key, src in (("r_e_m", "free rolling"),):
-            for r in reversed(done):
-                if getattr(r, "wheel", {}).get(key):
-                    return float(r.wheel[key]), f"{src} stage {r.name!r}"
+
+        def ok(v) -> bool:  # a radius a stage measured (not missing, NaN or zero)
+            return isinstance(v, (int, float)) and np.isfinite(v) and v > 0.0
+        for r in reversed(done):
+            if ok(getattr(r, "wheel", {}).get("r_e_m")):
+                return float(r.wheel["r_e_m"]), f"free rolling stage {r.name!r}"
         if self.spec.get("r_e_m"):
             return float(self.spec["r_e_m"]), "wheel.r_e_m"
         for r in reversed(done):
             lw = getattr(r, "wheel", {})
-            if lw.get("loaded_radius_m") and lw.get("unloaded_radius_m"):  # R - delta/3 (radial tire, estimate)
+            if ok(lw.get("loaded_radius_m")) and ok(lw.get("unloaded_radius_m")):  # R - delta/3 (estimate)
                 return (float(2.0 * lw["unloaded_radius_m"] + lw["loaded_radius_m"]) / 3.0,
                         f"estimate R - deflection/3 from stage {r.name!r}")
         x = self.model.X[self.tire_nodes]
@@ -385,7 +390,7 @@ class WheelProgram:
         if self.footprint is not None and self.footprint.total_time > 0:
             self.footprint.save(sdir / "footprint.npz")
         out = {"mode": mode, "r_e_m_used": self.r_e_value, "r_e_source": self.r_e_source,
-               "added_axle_inertia_kgm2": self.added_axle_inertia(ctx.solver)}
+               "added_axle_inertia_kgm2": self.added_axle_inertia(ctx.solver), **self.stud_state()}
         rows = self._rows(sdir, mode)
         if mode == "load" and rows:
             out.update(self._load_summary(rows, ws["vertical_load_N"]))
@@ -421,22 +426,35 @@ class WheelProgram:
             res.health["max_penetration_pair"] = who
         self.stage = None
 
+    def stud_state(self) -> dict:
+        """The tire's studs at the stage's end, as the report tells the tires apart: ``studs`` "none" (no
+        stud group rides on the tire), "extended" (the largest extension above :data:`STUD_OUT_M`) or
+        "retracted", and ``stud_extension_m``."""
+        groups = [b for b in self.riders if isinstance(b, RigidGroup)]
+        if not groups:
+            return {"studs": "none"}
+        e = max(g.extension for g in groups)
+        return {"studs": "extended" if e > STUD_OUT_M else "retracted", "stud_extension_m": e}
+
     @staticmethod
     def _window_checks(rows: dict, sel, ws: dict) -> dict:
         """Measuring-window checks of a steady stage: the load carried against the set load (relative
-        error of the mean Fz) and the drift of V/omega over the window (relative change of a straight-line
-        fit from the window's start to its end)."""
+        error of the mean Fz), the change of H/Fz over the window (``H_Fz_drift``, a straight-line fit)
+        and the drift of V/omega over the window (relative change of a straight-line fit from the
+        window's start to its end)."""
         out = {}
         Fz = rows["Fz_N"][sel]
         load = ws.get("vertical_load_N")
         if load and np.isfinite(Fz).any():
             out["load_error"] = float(abs(np.nanmean(Fz) - load) / load)
-        t, V, w = rows["time_s"][sel], rows["V_mps"][sel], rows["omega_radps"][sel]
-        ok = np.isfinite(V) & np.isfinite(w) & (np.abs(w) > 0)
-        if ok.sum() >= 3 and np.ptp(t[ok]) > 0:
-            ratio = V[ok] / w[ok]
-            k = np.polyfit(t[ok], ratio, 1)[0]
-            out["V_omega_drift"] = float(abs(k) * np.ptp(t[ok]) / abs(ratio.mean()))
+        t = rows["time_s"][sel]
+        if (dH := window_trend(t, rows["Fx_Fz"][sel])) is not None:
+            out["H_Fz_drift"] = dH
+        V, w = rows["V_mps"][sel], rows["omega_radps"][sel]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ratio = np.where(np.abs(w) > 0, V / w, np.nan)
+        if (dr := window_trend(t, ratio)) is not None:
+            out["V_omega_drift"] = abs(dr) / abs(np.nanmean(ratio))
         return out
 
     @staticmethod
