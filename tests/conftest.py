@@ -108,6 +108,16 @@ def block_case(*, divisions=(3, 3, 2), size=(0.03, 0.03, 0.02), material=None, s
     }
 
 
+def pytest_configure(config):
+    """Under pytest-xdist (the suite's ``-n 2``: one worker process per core) each worker runs its
+    in-process kernels on one numba thread, so that two workers do not share a core through the thread
+    pools' barriers. Tests that need two threads set them themselves; subprocesses keep the default."""
+    import os
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        import numba
+        numba.set_num_threads(1)
+
+
 def pytest_collection_modifyitems(config, items):
     """Tests marked slow run only when selected (-m slow) or with FESNOW_SLOW=1."""
     import os
