@@ -456,3 +456,14 @@ def test_the_run_directory_copy_reads_relative_mesh_files_from_anywhere(tmp_path
     assert str((tmp_path / "meshes" / "block.inp").resolve()) in (out / "case.toml").read_text()
     monkeypatch.chdir(tmp_path / "elsewhere")
     load_case(out / "case.toml")  # the mesh found from the copy
+
+
+def test_progress_bar_reads_simulated_time(capsys):
+    """The stage bar shows 't=<time> s, <rate> steps/s' (tqdm prefixes a plain string postfix with ', ',
+    which once read 't=, 0.0315 s')."""
+    from fesnow.run.stages import _Progress
+    bar = _Progress("load", 0.0, 0.01)
+    bar.update(0.005)
+    bar.close()
+    err = capsys.readouterr().err
+    assert "t=0.005 s, " in err and "t=," not in err, err

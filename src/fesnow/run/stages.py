@@ -541,8 +541,9 @@ class _Progress:
     def __init__(self, name, t0, t1):
         from tqdm import tqdm
         self.t0, self.t1 = t0, t1
-        self.bar = tqdm(total=1000, desc=f"stage {name}", unit="‰", leave=True,
-                        bar_format="{desc}: {percentage:3.0f}%|{bar}| t={postfix} [{elapsed}<{remaining}]")
+        # postfix as a one-item list: tqdm prefixes a string postfix with ", "
+        self.bar = tqdm(total=1000, desc=f"stage {name}", unit="‰", leave=True, postfix=[f"{t0:.4g} s"],
+                        bar_format="{desc}: {percentage:3.0f}%|{bar}| t={postfix[0]} [{elapsed}<{remaining}]")
         self.last = 0
         self.wall0 = _time.perf_counter()
         self.steps = 0
@@ -552,7 +553,7 @@ class _Progress:
         k = int(1000 * (t - self.t0) / max(self.t1 - self.t0, 1e-300))
         if k > self.last:
             rate = self.steps / max(_time.perf_counter() - self.wall0, 1e-9)
-            self.bar.postfix = f"{t:.4g} s, {rate:.0f} steps/s"
+            self.bar.postfix = [f"{t:.4g} s, {rate:.0f} steps/s"]
             self.bar.update(k - self.last)
             self.last = k
 
