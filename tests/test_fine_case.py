@@ -5,7 +5,6 @@ per block."""
 from __future__ import annotations
 
 import re
-import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -13,39 +12,11 @@ import pytest
 
 from conftest import block_case, box_model, write_case
 from fesnow.build import load_case
+from fesnow.case.load import read_raw_case
 from fesnow.run import estimate as est
 
 CASES = Path(__file__).resolve().parents[1] / "cases"
 FINE, COARSE = CASES / "tire_on_snow_fine.toml", CASES / "tire_on_snow.toml"
-
-
-def derive_fine(coarse_text: str, header: str) -> str:
-    """The fine case's text from the coarse case's: ``header`` (the fine case's opening comment), the
-    title, the tire preset and the snow-bed resolution."""
-    out = header + coarse_text[coarse_text.index("schema_version"):]
-    swaps = [
-        ('title = "Studded 215/70 R17 tire on snow: thesis stages, coarse demo"',
-         'title = "Studded 215/70 R17 tire on snow: thesis stages, fine (thesis-size) model"', 1),
-        ('preset = "coarse"', 'preset = "fine"', 1),
-        ("width_m = 0.6                      # 0.15 m beside the band (0.8 m: band means within 0.002, convergence "
-         "study)\n", "width_m = 0.8                      # the thesis-size bed (the coarse demo's is 0.6 m)\n", 1),
-        ("sidewall_segments = [6, 6]         # 20 mm side-wall elements: clamped in the bead, 3 + 3 folded in the "
-         "load stage\n", "", 1),  # the fine preset's own 18 + 19
-        ("band_width_m = 0.30\nfine_m = 0.02\ncoarse_m = 0.05\nfine_depth_m = 0.06\ngrowth = 1.4\n",
-         "band_width_m = 0.18               # the tread width: every stud row (|y| <= 66 mm) and the shoulders\n"
-         "fine_m = 0.0025                    # thesis 3.3.1: 2.5 mm under the tire: 2.8 elements across a stud body\n"
-         "coarse_m = 0.010                   # thesis: at most 10 mm elsewhere\n"
-         "fine_depth_m = 0.02                # 8 layers of 2.5 mm (the pins reach 2 mm below the tread), then graded\n"
-         "growth = 1.4\n", 1),
-        ('[[stage]]\nname = "seat"',
-         "# time step: the fine belt (3.2 mm) and snow (2.5 mm) limit it at 4.0e-6 s (the rim strip and the bead are\n"
-         "# rigid with the rim, as in the coarse case), below the coarse case's dt_max_s = 1e-5 s\n"
-         '[[stage]]\nname = "seat"', 1),
-    ]
-    for old, new, n in swaps:
-        assert out.count(old) >= n, f"the coarse case no longer has {old!r}: update derive_fine"
-        out = out.replace(old, new, n)
-    return out
 
 
 def _strip(d: dict) -> dict:
@@ -66,10 +37,13 @@ def _strip(d: dict) -> dict:
 
 def test_fine_case_validates_keeps_the_coarse_stages_and_resolves_the_stud_bodies():
     case = load_case(FINE)  # schema validation (CaseError otherwise)
-    fine, coarse = tomllib.loads(FINE.read_text()), tomllib.loads(COARSE.read_text())
-    assert fine["mesh"]["preset"] == "fine"
+    fine, coarse = read_raw_case(FINE), read_raw_case(COARSE)  # the fine case extends the coarse one
+    assert fine.pop("_extends") == "tire_on_snow.toml" and fine["mesh"]["preset"] == "fine"
+    from fesnow.meshing.tire_spec import PRESETS
+    res = PRESETS["fine"][1]  # the fine preset's own side-wall resolution (the coarse demo sets its own)
+    assert fine["mesh"]["sidewall_segments"] == [res.sidewall_lower, res.sidewall_upper]
     assert _strip(fine) == _strip(coarse), "the fine case differs from cases/tire_on_snow.toml beyond the " \
-                                           "mesh resolution: python tests/test_fine_case.py rewrites it"
+                                           "mesh resolution"
     assert [s["name"] for s in case.stages] == [s["name"] for s in coarse["stage"]]
     from fesnow.meshing.snow_bed import SnowBed, graded_axis
     from fesnow.meshing.tire_spec import StudSpec
@@ -184,9 +158,3 @@ def test_fine_case_check_no_timing_counts_and_step():
     for _, steps, dt, _ in re.findall(r"stage '(\w+)': \w+, [\d.eE+-]+ s, about (\d+) steps at ([\d.eE+-]+) s()", text):
         assert float(dt) == pytest.approx(4.0e-6, rel=0.02)
     assert text.strip().endswith("case is valid")
-
-
-if __name__ == "__main__":  # python tests/test_fine_case.py: rewrite the fine case from the coarse one
-    text = FINE.read_text()
-    FINE.write_text(derive_fine(COARSE.read_text(), text[:text.index("schema_version")]))
-    print(f"wrote {FINE}")
