@@ -15,8 +15,18 @@ def add_study_commands(sub) -> None:
                         description="List the registered effects (docs/effects.md): name, strength (meaning, "
                                     "unit, default, range), further parameters, where they apply, the case keys "
                                     "they set and the channels they are expected to move.")
-    ef.add_argument("action", choices=["list"], help="list the registry")
-    ef.add_argument("--json", action="store_true", help="the registry as JSON")
+    ef.add_argument("action", choices=["list", "signatures"],
+                    help="list: the registry; signatures: run CASE (a tread-block drag) with every applicable "
+                         "effect at two strengths and write DIR/signatures.csv, .json and .png")
+    ef.add_argument("case", nargs="?", help="signatures: the tread-block case (e.g. cases/tread_block_on_snow.toml)")
+    ef.add_argument("--json", action="store_true", help="list: the registry as JSON")
+    ef.add_argument("--out", help="signatures: output folder (runs cached in DIR/runs)")
+    ef.add_argument("--effects", default="all", help="signatures: all, or a comma-separated list of effects")
+    ef.add_argument("--factors", default="0.5,1",
+                    help="signatures: the two strengths as factors of each effect's reference strength "
+                         "(the registry default, capped at its range; default 0.5,1)")
+    ef.add_argument("--budget", type=int, default=40, help="signatures: most solver runs (default 40)")
+    ef.add_argument("--workers", type=int, default=1, help="signatures: sweep workers (default 1)")
     ef.set_defaults(func=cmd_effects)
 
     bk = sub.add_parser("block", help="block.csv of a tread-block drag run (cases/tread_block_on_snow.toml)",
@@ -122,6 +132,8 @@ def cmd_block(args) -> int:
 
 
 def cmd_effects(args) -> int:
+    if args.action == "signatures":
+        return _effect_signatures(args)
     from fesnow.effects import effect_rows
     rows = effect_rows()
     if args.json:
@@ -139,4 +151,29 @@ def cmd_effects(args) -> int:
         print(f"  sets: {', '.join(r['sets'])}")
         print(f"  moves: {', '.join(r['channels'])}")
         print(f"  source: {r['source']}")
+    return 0
+
+
+def _effect_signatures(args) -> int:
+    from fesnow.gap.signatures import signature_study
+    if not args.case or not args.out:
+        raise BadInput("fesnow effects signatures CASE --out DIR: both CASE and --out are needed")
+    try:
+        factors = [float(f) for f in args.factors.split(",")]
+    except ValueError:
+        raise BadInput(f"--factors {args.factors!r}: expected two numbers, e.g. 0.5,1") from None
+    eff = "all" if args.effects == "all" else [e.strip() for e in args.effects.split(",") if e.strip()]
+    res = signature_study(args.case, args.out, effects=eff, factors=factors, budget=args.budget,
+                          workers=args.workers)
+    for r in res["rows"]:
+        if r["moves"] and r["factor"] == res["factors"][1]:
+            print(f"{r['effect']:>22} {r['strength']:<9g} {r['channel']:>16}/{r['region']:<6} "
+                  f"delta {r['delta']:+.4g} ({100 * r['delta_rel']:+.1f} %), z {r['z']:+.1f}")
+    for p in res["alike"]:
+        print(f"alike on {p['group']}: {p['a']} ~ {p['b']} (cos {p['cosine']:.3f})")
+    for f in res["failed"]:
+        print(f"failed: {f['effect']} {f['strength']:g}: {f['error'][:160]}")
+    for n, why in res["effects_not_applicable"].items():
+        print(f"not applicable: {n}: {why[:120]}")
+    print(json.dumps({"runs_used": res["runs_used"], "out": str(args.out)}))
     return 0

@@ -86,7 +86,17 @@ class Runner:
         return len(prepare_sweep(self.raw, points, self.dir).todo)
 
     def run(self, points: list[dict], what: str) -> list[Path]:
-        """Run directories of ``points`` (cached ones are reused). Raises CaseError past the budget."""
+        """Run directories of ``points`` (cached ones are reused). Raises CaseError past the budget and
+        on a failed run."""
+        dirs, errors = self.run_all(points, what)
+        if errors:
+            i, err = next(iter(errors.items()))
+            raise CaseError(f"{what}: a model run failed ({dirs[i]}): {err}")
+        return dirs
+
+    def run_all(self, points: list[dict], what: str) -> tuple[list[Path], dict[int, str]]:
+        """(run directories of ``points``, {index: error} of the runs that failed). Raises CaseError past
+        the budget."""
         from fesnow.sweep.runner import prepare_sweep, run_sweep
         plan = prepare_sweep(self.raw, points, self.dir)
         n = len(plan.todo)
@@ -98,11 +108,8 @@ class Runner:
         if self.progress is not None:
             self.progress(res.n_run)
         df = res.table
-        bad = df[df["status"] != "completed"]
-        if len(bad):
-            r = bad.iloc[0]
-            raise CaseError(f"{what}: a model run failed ({r['run_dir']}): {r['error']}")
-        return [self.dir / d for d in df["run_dir"]]
+        errors = {i: str(e) for i, (st, e) in enumerate(zip(df["status"], df["error"])) if st != "completed"}
+        return [self.dir / d for d in df["run_dir"]], errors
 
 
 def block_curves(run_dir) -> dict:

@@ -21,7 +21,7 @@ from fesnow.traction import window_trend
 
 from .fit import _lag1
 
-__all__ = ["CHANNELS", "window_stats", "point_pairs", "SLIP_MATCH", "STEADY_TREND"]
+__all__ = ["CHANNELS", "window_stats", "mean_se", "point_pairs", "SLIP_MATCH", "STEADY_TREND"]
 
 #: the channels compared point by point
 CHANNELS = ("Fx_Fz", "DP_Fz", "RR_Fz")
@@ -48,12 +48,18 @@ def window_stats(t: dict[str, np.ndarray], stage: str, run: str) -> dict:
         y, x = y[ok], time[ok]
         if y.size < 3:
             continue
-        tau = (1.0 + (rho := _lag1(y))) / (1.0 - rho)
-        n_eff = max(y.size / tau, 2.0)
+        mean, se, n_eff = mean_se(y)
         trend = window_trend(x, y) or 0.0
-        out[c] = {"mean": float(y.mean()), "se": float(y.std(ddof=1) / math.sqrt(n_eff)), "n_eff": float(n_eff),
-                  "trend": trend, "steady": bool(abs(trend) <= STEADY_TREND)}
+        out[c] = {"mean": mean, "se": se, "n_eff": n_eff, "trend": trend, "steady": bool(abs(trend) <= STEADY_TREND)}
     return out
+
+
+def mean_se(y: np.ndarray) -> tuple[float, float, float]:
+    """(mean, standard error, effective sample size) of serially correlated samples (AR(1), module docstring)."""
+    y = np.asarray(y, float)
+    tau = (1.0 + (rho := _lag1(y))) / (1.0 - rho)
+    n_eff = max(y.size / tau, 2.0)
+    return float(y.mean()), float(y.std(ddof=1) / math.sqrt(n_eff)), float(n_eff)
 
 
 def _tq(a: dict, b: dict) -> float:
