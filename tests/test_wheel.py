@@ -124,6 +124,19 @@ def test_bed_length_check_refuses_an_overrun():
     case = validate_case(raw)
     with pytest.raises(CaseError, match=r"stage\[1\] \('roll'\): the wheel travels 0.998 m"):
         check_bed_length(case, model)
+    # steady slip over the same bed: driving may use the bed up to the contact's edge, braking keeps the
+    # bow wave's reach (BOW_WAVE_M) more
+    from fesnow.wheel.travel import BOW_WAVE_M
+    usable = float(lines[0].split("usable bed ahead ")[1].split(" m")[0])
+    for slip, fits in ((0.2, True), (-0.2, False)):
+        raw["stage"][1] = _stage("roll", "steady_slip", 0.0, speed_mps=2.0, slip=slip, ramp_s=0.02)
+        raw["stage"][1]["duration_s"] = (usable - 0.5 * BOW_WAVE_M) / 2.0 + 0.01
+        case = validate_case(raw)
+        if fits:
+            assert "bow wave" not in check_bed_length(case, model)[0]
+        else:
+            with pytest.raises(CaseError, match="braking bow wave 0.15 m"):
+                check_bed_length(case, model)
 
 
 def test_mesh_include_renames_and_offsets():

@@ -6,6 +6,12 @@ import numpy as np
 
 from fesnow.errors import CaseError
 
+#: the reach of the snow a braking tire pushes ahead of its contact (m): a steady braking point at s = -0.2
+#: on the coarse tire felt the bed's far end once the contact's leading edge was 0.12 m from it (H/Fz
+#: from -0.244 to -0.20 and Fz 2 % down in 20 ms; docs/tire_on_snow.md, "Steady slip"), driving points
+#: did not; braking steady-slip stages keep this much more bed ahead
+BOW_WAVE_M = 0.15
+
 
 def stage_travel(stage: dict) -> float:
     """Distance the axle travels in a stage (m): sweep T (V0 + V1)/2, steady slip V (T - ramp/2),
@@ -26,7 +32,8 @@ def stage_travel(stage: dict) -> float:
 def check_bed_length(case, model) -> list[str]:
     """For each sweep or steady-slip stage on snow: start position (the wheel reference plus the travel of
     the stages it restarts from), travel, and the usable bed ahead of the wheel: the bed's far end minus
-    the half contact length sqrt(2 R d) at the deepest press d. Raises CaseError when a stage overruns."""
+    the half contact length sqrt(2 R d) at the deepest press d, and for a braking steady-slip stage also
+    :data:`BOW_WAVE_M`. Raises CaseError when a stage overruns."""
     w = case.data.get("wheel")
     zs = w.get("snow_surface_z_m") if w else None
     if not w or zs is None:
@@ -68,12 +75,13 @@ def check_bed_length(case, model) -> list[str]:
         if ws.get("mode") not in ("sweep", "steady_slip"):
             continue
         travel = stage_travel(st)
-        usable = x_end - start[i] - half
+        bow = BOW_WAVE_M if ws["mode"] == "steady_slip" and ws["slip"] < 0 else 0.0
+        usable = x_end - start[i] - half - bow
+        what = f"half contact length {half:.3f} m" + (f", braking bow wave {bow:.2f} m" if bow else "")
         lines.append(f"  stage {st['name']!r}: travel {travel:.3f} m from x = {start[i]:.3f} m; usable bed ahead "
-                     f"{usable:.3f} m (bed end {x_end:.3f} m, half contact length {half:.3f} m)")
+                     f"{usable:.3f} m (bed end {x_end:.3f} m, {what})")
         if travel > usable + 1e-9:
             raise CaseError(f"stage[{i}] ({st['name']!r}): the wheel travels {travel:.3f} m but the bed offers "
                             f"{usable:.3f} m ahead of it (bed end x = {x_end:.3f} m, start x = {start[i]:.3f} m, "
-                            f"half contact length {half:.3f} m): shorten duration_s, lower the speed or lengthen "
-                            "the bed")
+                            f"{what}): shorten duration_s, lower the speed or lengthen the bed")
     return lines
