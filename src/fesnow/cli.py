@@ -148,10 +148,8 @@ def cmd_run(args) -> int:
 
 def _run_several(args) -> int:
     """``fesnow run A B --out DA DB``: all validated first, then side by side (run/side_by_side.py)."""
-    from fesnow.build import check_step_budget, load_case
-    from fesnow.build.model import build_model
+    from fesnow.build import build_model, check_runnable, load_case
     from fesnow.run.side_by_side import run_side_by_side
-    from fesnow.wheel.travel import check_bed_length
     if args.resume:
         raise BadInput("--resume takes one run directory, not several cases")
     outs = args.out or [str(Path("runs") / Path(c).stem) for c in args.case]
@@ -166,10 +164,7 @@ def _run_several(args) -> int:
         if Path(o).exists() and not Path(o).is_dir():
             raise BadInput(f"--out {o}: exists and is not a directory")
         case = load_case(c)  # every case valid before any of them starts
-        model = build_model(case)
-        check_step_budget(case, model)
-        if case.data.get("wheel"):
-            check_bed_length(case, model)
+        check_runnable(case, build_model(case))
         stages.append(len(case.stages))
     import os
     jobs = args.jobs or min(len(args.case), os.cpu_count() or 1)

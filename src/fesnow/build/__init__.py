@@ -8,8 +8,8 @@ It imports the case layer and the physics packages; neither imports it (docs/arc
 """
 from .interactions import build_interactions
 from .mesh import Mesh, build_mesh
-from .model import check_stage_references, check_step_budget, build_model
+from .model import check_runnable, check_stage_references, check_step_budget, build_model
 from .resolve import load_case, resolve_case, validate_case
 
 __all__ = ["load_case", "validate_case", "resolve_case", "build_mesh", "Mesh", "build_model",
-           "check_stage_references", "check_step_budget", "build_interactions"]
+           "check_stage_references", "check_step_budget", "check_runnable", "build_interactions"]

@@ -10,6 +10,7 @@ import numpy as np
 from fesnow.case.shells import is_shell
 from fesnow.errors import CaseError, did_you_mean
 from fesnow.model import ElementBlock, Hourglass, Model
+from fesnow.wheel.travel import check_bed_length
 
 from .interactions import keep_facet_nodes, model_facets
 from .mesh import build_mesh, resolve_sets
@@ -108,6 +109,14 @@ def check_stage_references(case, sets: dict, surfaces: dict) -> None:
 
 
 MAX_STEPS_PER_STAGE = 1e9
+
+
+def check_runnable(case, model: Model) -> list[str]:
+    """The checks ``fesnow run`` makes on the built model before any work: the step budget
+    (:func:`check_step_budget`) and that every rolling stage fits its snow bed
+    (:func:`fesnow.wheel.travel.check_bed_length`, whose report lines it returns). Raises CaseError."""
+    check_step_budget(case, model)
+    return check_bed_length(case, model)
 
 
 def check_step_budget(case, model: Model, safety: float | None = None) -> None:

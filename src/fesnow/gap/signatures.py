@@ -22,6 +22,7 @@ import numpy as np
 
 from fesnow.errors import CaseError
 from fesnow.io.atomic import atomic_path, atomic_write_json, atomic_write_text
+from fesnow.report.points import mean_se
 
 from . import plan as pl
 from .model import Runner, block_curves
@@ -41,7 +42,6 @@ GROUPS = {"forces": ("Fx_N", "mu_apparent", "drive_Fx_N"), "snow": ("sinkage_m",
 
 def window_means(curves: dict, x_split: float) -> dict:
     """{(channel, region): (mean, se)} of one drag run; ``onset`` is x <= x_split, ``steady`` beyond."""
-    from fesnow.report.points import mean_se
     out = {}
     for ch in CHANNELS:
         if ch not in curves:
@@ -107,19 +107,20 @@ def linearity(rows: list[dict], factors: tuple[float, float]) -> dict:
     return out
 
 
-def _plot(path: Path, base_dir: Path, dirs: dict, top: float) -> None:
+def _plot(path: Path, base: dict, curves: dict, top: float) -> None:
+    """The four main channels against the drag displacement: the base (``base``, block curves) and each
+    effect at the reference factor ``top`` (``curves``: (name, strength, factor) -> block curves)."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     chans = ("mu_apparent", "Fx_N", "sinkage_m", "contact_area_m2")
     fig, axs = plt.subplots(2, 2, figsize=(11, 7.5), sharex=True)
-    base = block_curves(base_dir)
     for ax, ch in zip(axs.flat, chans):
         x, y = base[ch]
         ax.plot(1e3 * x, y, "k-", lw=2, label="base")
-        for (name, s, f), d in dirs.items():
+        for (name, s, f), c in curves.items():
             if f == top:
-                cx, cy = block_curves(d)[ch]
+                cx, cy = c[ch]
                 ax.plot(1e3 * cx, cy, lw=1, label=f"{name} {s:g}")
         ax.set_title(ch)
         ax.grid(alpha=0.3)
@@ -179,8 +180,8 @@ def signature_study(case_path, out, effects="all", factors=(0.5, 1.0), budget: i
     base_curves = block_curves(dirs[0])
     x_split = ONSET_FRACTION * float(np.max(np.abs(base_curves["mu_apparent"][0])))
     base = window_means(base_curves, x_split)
-    runs = {lab: window_means(block_curves(d), x_split)
-            for i, (lab, d) in enumerate(zip(labels, dirs)) if i > 0 and i not in errors}
+    curves = {lab: block_curves(d) for i, (lab, d) in enumerate(zip(labels, dirs)) if i > 0 and i not in errors}
+    runs = {lab: window_means(c, x_split) for lab, c in curves.items()}
     failed = [{"effect": labels[i][0], "strength": labels[i][1], "error": e, "run_dir": str(dirs[i])}
               for i, e in errors.items()]
     rows = signature_rows(base, runs)
@@ -191,6 +192,5 @@ def signature_study(case_path, out, effects="all", factors=(0.5, 1.0), budget: i
     out.mkdir(parents=True, exist_ok=True)
     atomic_write_text(out / "signatures.csv", _csv(rows))
     atomic_write_json(out / "signatures.json", res)
-    _plot(out / "signatures.png", dirs[0], {lab: d for i, (lab, d) in enumerate(zip(labels, dirs))
-                                             if i > 0 and i not in errors}, factors[1])
+    _plot(out / "signatures.png", base_curves, curves, factors[1])
     return res

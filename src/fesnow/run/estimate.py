@@ -19,11 +19,10 @@ import time
 
 import numpy as np
 
-from fesnow.build.model import build_model, check_step_budget
+from fesnow.build.model import build_model, check_runnable
 from fesnow.case.load import Case
 from fesnow.explicit.solver import Solver
 from fesnow.model import Model
-from fesnow.wheel.travel import check_bed_length
 
 from .check import check_report
 
@@ -179,7 +178,7 @@ def measure_sampled(solver: Solver, sv: dict, n: int | None = None, steps: int |
 def estimate(case: Case, measure: bool = True) -> str:
     """The check's report; a stage over the step budget is refused (CaseError), as ``fesnow run`` does."""
     model = build_model(case)
-    check_step_budget(case, model)
+    bed = check_runnable(case, model)  # the step budget; rolling stages fit the snow bed
     sv = case.data["solver"]
     solver = Solver(model, bulk_viscosity=tuple(sv["bulk_viscosity"]), safety=sv["safety_factor"])
     solver.internal_forces()  # stable time step at the reference configuration
@@ -195,7 +194,7 @@ def estimate(case: Case, measure: bool = True) -> str:
                      f"stable dt {solver.safety * dte.min():.3g} s (element {int(dte.argmin())}), "
                      f"mass {b.element_mass().sum():.4g} kg")
     lines += check_report(case, solver)  # rigid bodies (their 2 sqrt(m/k) step), contact pairs, ties
-    lines += check_bed_length(case, model)  # rolling stages fit the snow bed
+    lines += bed
     dt = solver.stable_dt()
     lines.append(f"stable time step: {dt:.4g} s (safety factor {solver.safety})")
     stage_dt = [stage_time_step(solver, st) for st in case.stages]  # before the sample steps scale masses

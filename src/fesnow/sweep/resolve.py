@@ -18,11 +18,10 @@ import json
 from dataclasses import dataclass
 from pathlib import Path
 
-from fesnow.build import build_model, check_stage_references, check_step_budget, validate_case
+from fesnow.build import build_model, check_runnable, check_stage_references, validate_case
 from fesnow.case.load import Case, read_raw_case
 from fesnow.errors import CaseError
 from fesnow.materials.base import MaterialError
-from fesnow.wheel.travel import check_bed_length
 
 from .keys import KeyPathError, apply_key
 from .spec import SweepError
@@ -155,9 +154,7 @@ def _check_refs(case: Case, model) -> None:
     """The stage -> set/surface checks of build_model, the step budget and the bed length (as ``fesnow
     run``), against an already built model."""
     check_stage_references(case, model.node_sets, model.surfaces)
-    check_step_budget(case, model)
-    if case.data.get("wheel"):
-        check_bed_length(case, model)  # as the run refuses it: a rolling stage that overruns its bed
+    check_runnable(case, model)
 
 
 def resolve_points(base_raw: dict, base_path: Path | None, points: list[dict], fixed: dict | None = None,
