@@ -15,6 +15,7 @@ import pytest
 from conftest import write_case
 
 from fesnow.case.errors import CaseError
+from fesnow.explicit.solver import SolverError
 from fesnow.build import load_case
 from fesnow.run.stages import StageRunner
 from fesnow.io import write_mesh
@@ -338,3 +339,53 @@ def test_block_on_shell_plate_on_rigid_grid_general_contact(tmp_path):
     assert np.abs(zp - t / 2).max() < 0.01 * t
     assert np.abs(zb - t).max() < 0.01 * t
     assert res[0].health["energy_error"] < 1e-2
+
+
+@pytest.mark.parametrize("edges", [True, False])
+def test_shell_plate_rests_on_a_solid_ridge_at_half_its_thickness(tmp_path, edges):
+    """A 4 x 4 S4R plate (t = 10 mm, mid-surface nodes, x and y and the rotations fixed) pressed by 0.1 MPa
+    onto the top edge of a fixed C3D8 ridge (a square prism turned 45 deg, faces at +-45 deg), one pass with
+    the plate as slave: the node row above the ridge projects outside both ridge faces, so only the offset
+    face's rounded edge (kernels.offset_edge_gap) holds it, at t/2 above the ridge within 2 % of t.
+    Negative control: with ``offset_edges = false`` that row falls onto the ridge line (z < t/10; the run even stops, its contact pumping energy in).
+    Tolerances: 2 % of t; the contact's net work under 1 % of the pressure's (a conservative edge)."""
+    t, a = 0.01, 0.01
+    Xb, hexes, _, _ = box_mesh((0.06, 2 * a, 2 * a), (4, 1, 1), origin=(-0.01, -a, -a))
+    c = np.sqrt(0.5)
+    y, z = Xb[:, 1].copy(), Xb[:, 2].copy()
+    Xb[:, 1], Xb[:, 2] = c * (y - z), c * (y + z) - a * np.sqrt(2.0)  # ridge line at y = z = 0
+    Xp, quads, psets = plate(0.04, 0.04, 4, 4, origin=(0.0, -0.02, t / 2 + 5e-4))
+    off = len(Xb)
+    X = np.vstack([Xb, Xp])
+    sets = {"b_all": np.arange(off), "p_all": psets["all"] + off}
+    write_mesh(tmp_path / "m.inp", X, [("hexahedron", hexes, "RIDGE"), ("quad", quads + off, "PLATE")],
+               node_sets=sets, abaqus_types=["C3D8", "S4R"])
+    case = {
+        "schema_version": 1, "mesh": {"file": "m.inp"}, "materials": _materials(0.3),
+        "part": [{"name": "ridge", "material": "steel", "elements": "RIDGE", "formulation": "C3D8"},
+                 {"name": "plate", "material": "steel", "formulation": "S4R", "elements": "PLATE",
+                  "section": {"thickness_m": t}}],
+        "contact": [{"name": "c", "slave": "plate", "master": "ridge", "offset_edges": edges}],
+        "stage": [{"name": "press", "kind": "quasi_static", "allow_unconverged": True, "duration_s": 4e-3,
+                   "pressure": [{"surface": "plate.SPOS", "value_pa": 1e5}],
+                   "bc": [{"set": "b_all", "dof": ["x", "y", "z"], "type": "fixed"},
+                          {"set": "p_all", "dof": ["x", "y", "rx", "ry", "rz"], "type": "fixed"}],
+                   "relaxation": {"ke_ratio": 1e-8, "residual": 1e-5},
+                   "output": {"field_frames": 1, "history_points": 5}}],
+    }
+    r = StageRunner(load_case(write_case(tmp_path / "c.toml", case)), tmp_path / "run", progress=False)
+    try:
+        r.run()
+        failed = None
+    except SolverError as e:  # without the edges: the row sits on the ridge line between two faces
+        failed = str(e)
+    zp = (r.model.X[:, 2] + r.solver.state.u[:, 2])[off:]
+    ridge_row = np.abs(Xp[:, 1]) < 1e-9
+    _record("ridge", edges=edges, failed=failed, z_ridge_row=[zp[ridge_row].min() / t, zp[ridge_row].max() / t],
+            E_contact=r.solver.state.energy.E_contact)
+    if edges:
+        assert failed is None
+        assert np.abs(zp[ridge_row] - t / 2).max() < 0.02 * t
+        assert abs(r.solver.state.energy.E_contact) < 0.01 * r.solver.state.energy.W_ext
+    else:
+        assert zp[ridge_row].max() < 0.1 * t

@@ -100,6 +100,8 @@ PENALTY = {
                            doc="master reaction: closest face's shape functions, or mortar weights of the "
                                "slave node's patch (passes the contact patch test)"),
     "mortar_subcells": Scalar(I, default=4, check=positive, doc="quadrature of the mortar weights"),
+    "offset_edges": Scalar(B, default=True, doc="a shell's contact offset is rounded at the face edges "
+                                                "(docs/contact.md, \"Offset edges\"); false: faces only"),
 }
 
 

@@ -52,7 +52,7 @@ from .friction import friction_mu
 RULE_ELEMENT, RULE_SOFT, RULE_MAX, RULE_CONSTANT = 0, 1, 2, 3
 RULES = {"element": RULE_ELEMENT, "soft": RULE_SOFT, "max": RULE_MAX, "constant": RULE_CONSTANT}
 # parameter vector
-P_RULE, P_FEL, P_FSOFT, P_CAP, P_EPS, P_KT, P_DAMP, P_DEPTH, P_DT, P_DTPREV, P_TOL, P_MORTAR, P_SKIPPREV = range(13)
+P_RULE, P_FEL, P_FSOFT, P_CAP, P_EPS, P_KT, P_DAMP, P_DEPTH, P_DT, P_DTPREV, P_TOL, P_MORTAR, P_SKIPPREV, P_EDGES = range(14)
 NPAR = 14
 # per-chunk output columns
 (O_FNX, O_FNY, O_FNZ, O_FTX, O_FTY, O_FTZ, O_DFRIC, O_EN, O_ET, O_DVISC, O_PENR, O_PEN, O_NACT, O_SUMK,
@@ -73,6 +73,32 @@ def _node_winv(n, mass, bc_map):
     if m <= 0.0 or (bc_map[n, 0] >= 0 and bc_map[n, 1] >= 0 and bc_map[n, 2] >= 0):
         return 0.0
     return 1.0 / m
+
+
+@njit(cache=True, inline="always")
+def offset_edge_gap(xq, xi, eta, p0, p1, p2, cx, cy, cz, nx, ny, nz, off, tol):
+    """Gap of a node to the rounded edge of an offset face (docs/contact.md, "Offset edges").
+
+    A face with the contact offset o = o_m + o_s stands for the surface at distance o from it; beyond
+    the face's boundary that surface is a quarter cylinder of radius o about the edge (the Minkowski sum
+    of the face with a ball of radius o). A node that projects outside the face (|xi| or |eta| > 1 + tol)
+    but within the reach o / h of the edge (h the half length of the face along that coordinate; at
+    most half a face), on the outer side of the face's plane at the clamped point c, has the gap
+    g = |x - c| - o along the normal n = (x - c)/|x - c|. Returns (g, n); g = 1e300 where the edge does not apply."""
+    hx = 0.25 * np.sqrt((xq[1, 0] - xq[0, 0] + xq[2, 0] - xq[3, 0]) ** 2 + (xq[1, 1] - xq[0, 1] + xq[2, 1] - xq[3, 1]) ** 2
+                        + (xq[1, 2] - xq[0, 2] + xq[2, 2] - xq[3, 2]) ** 2)
+    he = 0.25 * np.sqrt((xq[3, 0] - xq[0, 0] + xq[2, 0] - xq[1, 0]) ** 2 + (xq[3, 1] - xq[0, 1] + xq[2, 1] - xq[1, 1]) ** 2
+                        + (xq[3, 2] - xq[0, 2] + xq[2, 2] - xq[1, 2]) ** 2)
+    if not (hx > 0.0 and he > 0.0) or abs(xi) > 1.0 + tol + off / hx or abs(eta) > 1.0 + tol + off / he \
+            or abs(xi) >= 1.5 or abs(eta) >= 1.5:  # (project_quad gives up beyond 1.5: half a face's reach)
+        return 1e300, nx, ny, nz
+    d0 = p0 - cx
+    d1 = p1 - cy
+    d2 = p2 - cz
+    if d0 * nx + d1 * ny + d2 * nz <= 0.0:
+        return 1e300, nx, ny, nz
+    dl = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+    return dl - off, d0 / dl, d1 / dl, d2 / dl
 
 
 @njit(cache=True)

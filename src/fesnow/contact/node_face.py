@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from .kernels import (MAXIT, NO_REJECT, O_DMAX, O_WORK, P_DEPTH, P_DTPREV, P_MORTAR, P_SKIPPREV, P_TOL, _contact_node,
-                      _node_winv, _open_node, _prev_work_node, _reset_row, project_quad)
+from .kernels import (MAXIT, NO_REJECT, O_DMAX, O_WORK, P_DEPTH, P_DTPREV, P_EDGES, P_MORTAR, P_SKIPPREV, P_TOL, _contact_node,
+                      _node_winv, _open_node, _prev_work_node, _reset_row, offset_edge_gap, project_quad)
 
 
 @njit(parallel=True, cache=True)
@@ -27,6 +27,7 @@ def node_face_contact(slaves, s_avec, nptr, nidx, fnorm, fkel, s_h, s_off, faces
     dtp = par[P_DTPREV]
     mortar = par[P_MORTAR] > 0.0
     skip_prev = par[P_SKIPPREV] > 0.0
+    edges = par[P_EDGES] > 0.0
     for c in prange(nch):
         s0 = c * ns // nch
         s1 = (c + 1) * ns // nch
@@ -52,6 +53,9 @@ def node_face_contact(slaves, s_avec, nptr, nidx, fnorm, fkel, s_h, s_off, faces
             bet = 0.0
             bn0 = bn1 = bn2 = 0.0
             bd = 1e300
+            eb = -1  # the deepest offset edge (offset_edge_gap)
+            eg = 0.0
+            exi = eet = en0 = en1 = en2 = 0.0
             a0 = s_avec[s, 0]
             a1 = s_avec[s, 1]
             a2 = s_avec[s, 2]
@@ -73,7 +77,18 @@ def node_face_contact(slaves, s_avec, nptr, nidx, fnorm, fkel, s_h, s_off, faces
                     et0 = 0.0
                 xi, eta, cx, cy, cz, nx, ny, nz = project_quad(xq, p0, p1, p2, xi0, et0, 1.5,
                                                                1 if (f_flag[f] & 1) else 6)
+                off = f_off[f] + s_off[s]
                 if abs(xi) > 1.0 + tol or abs(eta) > 1.0 + tol:
+                    if edges and off > 0.0:  # the rounded edge of an offset face: a fallback where no face is penetrated
+                        g, nx, ny, nz = offset_edge_gap(xq, xi, eta, p0, p1, p2, cx, cy, cz, nx, ny, nz, off, tol)
+                        if g < eg and nx * a0 + ny * a1 + nz * a2 <= -0.1 * al:
+                            eg = g
+                            eb = f
+                            exi = xi
+                            eet = eta
+                            en0 = nx
+                            en1 = ny
+                            en2 = nz
                     continue
                 if nx * a0 + ny * a1 + nz * a2 > -0.1 * al:
                     continue
@@ -90,6 +105,14 @@ def node_face_contact(slaves, s_avec, nptr, nidx, fnorm, fkel, s_h, s_off, faces
                     bn0 = nx
                     bn1 = ny
                     bn2 = nz
+            if eg < 0.0 and (best < 0 or bg >= 0.0):  # penetrates an offset edge and no face
+                best = eb
+                bg = eg
+                bxi = exi
+                bet = eet
+                bn0 = en0
+                bn1 = en1
+                bn2 = en2
             gap_out[s] = bg if best >= 0 else 1e300
             if best >= 0:
                 face_last[s] = best

@@ -49,6 +49,7 @@ class PairOptions:
     margin: float | None = None  # broad-phase margin (m); default 0.25 x the smaller mean face size
     distribution: str = "node"  # master reaction by the closest face's shape functions, or "mortar"
     mortar_subcells: int = 4
+    offset_edges: bool = True  # a shell offset's rounded edges (kernels.offset_edge_gap)
     friction_law: int = 0
     friction_params: np.ndarray | None = None
     friction_desc: dict | None = None
@@ -65,6 +66,7 @@ class PairOptions:
         p[ck.P_DEPTH] = self.depth
         p[ck.P_TOL] = self.inside_tol
         p[ck.P_MORTAR] = 1.0 if self.distribution == "mortar" else 0.0
+        p[ck.P_EDGES] = 1.0 if self.offset_edges else 0.0
         return p
 
     def fparams(self) -> np.ndarray:
@@ -347,14 +349,21 @@ class NodeFacePair(_PairBase):
         return changed
 
     def _expand(self) -> float:
-        """Grow the face boxes by the margin and the deepest penetration that still counts."""
+        """Grow the face boxes by the margin, the deepest penetration that still counts and the largest
+        contact offset (a shell's node stands that far from the face it touches with)."""
         dmax = float(self.f_depth.max()) if self.f_depth.size else 0.0
-        return self.margin + self.opts.depth * dmax
+        return self._lateral() + self.opts.depth * dmax
+
+    def _lateral(self) -> float:
+        """The margin plus the largest contact offset: the reach of a face beyond its edges."""
+        off = (float(np.abs(self.f_off).max()) if self.f_off.size else 0.0) \
+            + (float(np.abs(self.s_off).max()) if self.s_off.size else 0.0)
+        return self.margin + off
 
     def rebuild(self, X, u) -> None:
         """Candidate lists (and area vectors, mortar weights) at the current configuration."""
         while True:
-            n = cs.build_candidates(self.slaves, self.faces, X, u, self._expand(), self.cptr, self.cand, self.margin)
+            n = cs.build_candidates(self.slaves, self.faces, X, u, self._expand(), self.cptr, self.cand, self._lateral())
             if n <= self.cand.size:
                 break
             self.cand = np.zeros(int(1.5 * n) + 16, np.int64)
