@@ -84,7 +84,8 @@ def offset_edge_gap(xq, xi, eta, p0, p1, p2, cx, cy, cz, nx, ny, nz, off, tol):
     of the face with a ball of radius o). A node that projects outside the face (|xi| or |eta| > 1 + tol)
     but within the reach o / h of the edge (h the half length of the face along that coordinate; at
     most half a face), on the outer side of the face's plane at the clamped point c, has the gap
-    g = |x - c| - o along the normal n = (x - c)/|x - c|. Returns (g, n); g = 1e300 where the edge does not apply."""
+    g = |x - c| - o along the normal n = (x - c)/|x - c|. Returns (g, n); g = 1e300 where the edge
+    does not apply."""
     hx = 0.25 * np.sqrt((xq[1, 0] - xq[0, 0] + xq[2, 0] - xq[3, 0]) ** 2 + (xq[1, 1] - xq[0, 1] + xq[2, 1] - xq[3, 1]) ** 2
                         + (xq[1, 2] - xq[0, 2] + xq[2, 2] - xq[3, 2]) ** 2)
     he = 0.25 * np.sqrt((xq[3, 0] - xq[0, 0] + xq[2, 0] - xq[1, 0]) ** 2 + (xq[3, 1] - xq[0, 1] + xq[2, 1] - xq[1, 1]) ** 2
