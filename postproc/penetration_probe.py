@@ -1,7 +1,7 @@
 """Per-step record of the deepest contact penetration (docs/tire_on_snow.md, "Penetration").
 
 Runs the last stage of CASE as a branch of a finished run SRC_RUN (its earlier stages' folders are
-copied, the stage starts from the previous stage's end_state.h5) with a monitor that, after every step,
+linked, ``StageRunner.adopt_stages``; the stage starts from the previous stage's end_state.h5) with a monitor that, after every step,
 records each contact pair's deepest slave node where it is deeper than ``--min-mm``: the step, node,
 penetration, episode penalty stiffness k, normal force, nodal mass, velocity and position. Writes
 OUT/probe.json (a list of records) and prints, per pair, the deepest records and the nodes most often
@@ -14,7 +14,6 @@ from __future__ import annotations
 import argparse
 import collections
 import json
-import shutil
 from pathlib import Path
 
 import numpy as np
@@ -59,15 +58,11 @@ def main() -> None:
             c["damping"] = a.damping
     case = validate_case(raw, Path(a.case))
     i = len(case.stages) - 1
-    for st in case.stages[:i]:
-        if not (out / "stages" / st["name"]).exists():
-            shutil.copytree(src / "stages" / st["name"], out / "stages" / st["name"])
     runner = StageRunner(case, out, progress=False)
-    for j, done in enumerate(json.loads((src / "run.json").read_text())["stages"][:i]):
-        runner.results[j].__dict__.update(done)
+    init = runner.adopt_stages(src, json.loads((src / "run.json").read_text())["stages"], i)
     probe = Probe(runner.interactions.pairs, 1e-3 * a.min_mm)
     runner.solver.attach(monitors=[probe])
-    runner.run(start_stage=i, initial_state=src / "stages" / case.stages[i - 1]["name"] / "end_state.h5")
+    runner.run(start_stage=i, initial_state=init)
     (out / "probe.json").write_text(json.dumps(probe.rows))
     by = collections.defaultdict(list)
     for r in probe.rows:

@@ -16,6 +16,7 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import shutil
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -159,3 +160,21 @@ def atomic_meshio_write(path: str | os.PathLike, mesh) -> None:
             os.replace(tmp2, tmp)
         finally:
             tmp2.unlink(missing_ok=True)
+
+
+def link_tree(src: Path, dst: Path) -> None:
+    """Hard-link (copy where links fail) every file of ``src`` into ``dst``. Outputs are replaced
+    atomically (rename), never modified in place, so a linked file never changes under a run."""
+    if dst.exists():
+        shutil.rmtree(dst)
+    for root, _dirs, files in os.walk(src):
+        r = Path(root)
+        t = dst / r.relative_to(src)
+        t.mkdir(parents=True, exist_ok=True)
+        for name in files:
+            if ".tmp-" in name:
+                continue
+            try:
+                os.link(r / name, t / name)
+            except OSError:
+                shutil.copy2(r / name, t / name)

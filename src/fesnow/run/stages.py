@@ -30,7 +30,7 @@ from fesnow.case.load import Case
 from fesnow.explicit.erosion import Erosion, ErosionRule
 from fesnow.explicit.profile import StepProfile, component_label
 from fesnow.explicit.solver import SolverError, Solver, StageNotConverged, State
-from fesnow.io.atomic import atomic_write_json, sweep_stale
+from fesnow.io.atomic import atomic_write_json, link_tree, sweep_stale
 from fesnow.io.checkpoint import load_checkpoint, save_checkpoint
 from fesnow.io.fields import FieldWriter
 from fesnow.io.history import HistoryWriter
@@ -176,7 +176,8 @@ class StageRunner:
         ``start_stage`` > 0 skips the first stages and starts stage ``start_stage`` from the state in
         ``initial_state`` (the ``end_state.h5`` of stage ``start_stage - 1``, e.g. from a sweep's shared
         prefix). The caller fills ``self.results`` for the skipped stages and, where a later stage
-        names one in ``restart_from``, provides its ``stages/<name>/end_state.h5`` in the run directory.
+        names one in ``restart_from``, provides its ``stages/<name>/end_state.h5`` in the run directory
+        (:meth:`adopt_stages` does both from a finished run).
         """
         self.out.mkdir(parents=True, exist_ok=True)
         sweep_stale(self.out)  # temporaries of a killed earlier run (io/atomic.py)
@@ -204,6 +205,19 @@ class StageRunner:
                 self._run_stage(i, ck_meta if started else None, stop_after_steps)
         self.write_status("completed")
         return self.results
+
+    def adopt_stages(self, src: Path, done: list[dict], start: int) -> Path:
+        """Take the first ``start`` stages from the finished run ``src``: their folders hard-linked into
+        this run directory (``io.atomic.link_tree``), their results (``done``: run.json's or a sweep
+        record's stage list) copied. Returns the state to pass to ``run(start_stage=start,
+        initial_state=...)``. Raises RuntimeError where a stage name differs."""
+        src = Path(src)
+        for j, st in enumerate(self.case.stages[:start]):
+            if st["name"] != done[j]["name"]:
+                raise RuntimeError(f"{src}: stage {j} is {done[j]['name']!r}, not {st['name']!r}")
+            link_tree(src / "stages" / st["name"], self.out / "stages" / st["name"])
+            self.results[j].__dict__.update(done[j])
+        return src / "stages" / self.case.stages[start - 1]["name"] / "end_state.h5"
 
     def apply_initial_stress(self) -> None:
         """Geostatic start: sigma_zz = -rho g depth, lateral k0 sigma_zz, turned into the law's history."""

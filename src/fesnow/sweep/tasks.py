@@ -70,24 +70,6 @@ def _log_attempt(d: Path) -> int:
         return sum(1 for ln in f if ln.strip())
 
 
-def _link_tree(src: Path, dst: Path) -> None:
-    """Hard-link (copy where links fail) every file of ``src`` into ``dst``. Outputs are replaced
-    atomically (rename), never modified in place, so a linked file never changes under a run."""
-    if dst.exists():
-        shutil.rmtree(dst)
-    for root, _dirs, files in os.walk(src):
-        r = Path(root)
-        t = dst / r.relative_to(src)
-        t.mkdir(parents=True, exist_ok=True)
-        for name in files:
-            if ".tmp-" in name:
-                continue
-            try:
-                os.link(r / name, t / name)
-            except OSError:
-                shutil.copy2(r / name, t / name)
-
-
 def _clean(d: Path) -> None:
     shutil.rmtree(d / "stages", ignore_errors=True)
     for name in ("checkpoint.h5", "last_good_state.h5", "run.json"):
@@ -151,14 +133,7 @@ def _execute(spec: dict, upstream: dict | None, record_name: str) -> dict:
         start, init = 0, None
         if upstream is not None:
             start = int(upstream["depth"])
-            src = Path(upstream["dir"])
-            for j, st in enumerate(case.stages[:start]):
-                if st["name"] != upstream["stages"][j]["name"]:
-                    raise RuntimeError(f"prefix {upstream['hash']}: stage {j} is {upstream['stages'][j]['name']!r}, "
-                                       f"not {st['name']!r}")
-                _link_tree(src / "stages" / st["name"], d / "stages" / st["name"])
-                runner.results[j].__dict__.update(upstream["stages"][j])
-            init = src / "stages" / case.stages[start - 1]["name"] / "end_state.h5"
+            init = runner.adopt_stages(Path(upstream["dir"]), upstream["stages"], start)
             rec["prefix"], rec["shared_stages"] = upstream["hash"], start
         runner.run(start_stage=start, initial_state=init)
         rec["status"] = "completed"
