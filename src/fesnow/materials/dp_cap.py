@@ -57,7 +57,7 @@ Porous elasticity (``elasticity = "porous"``, Abaqus "Elastic behavior of porous
 kappa/(1 + e0) ln((p0 + pt)/(p + pt)) = J^el - 1 with p0 = 0, ev = ln J^el, i.e.
 p = -pt + pt exp((1 + e0)/kappa (1 - J^el)), K_t = (1 + e0)/kappa (p + pt) J^el, S = 2 G e^el with G
 constant or G = 3 (1 - 2 nu)/(2 (1 + nu)) K_t; e0 = 917/rho0 - 1 by default. Same return with p(x)
-nonlinear (``_return_por``); wave speed from K_t at the end of the step (docs/snow_cap.md 1b).
+nonlinear (``_return`` with ``porous``); wave speed from K_t at the end of the step (docs/snow_cap.md 1b).
 
 Age hardening (``cohesion_scale`` s_d, ``hardening_scale`` s_b, default 1): the packed law uses d s_d and
 the table's pb column times s_b; the surface is homogeneous of degree one in (d, pb), so s_d = s_b = 1 + b
@@ -95,8 +95,9 @@ from .dp_cap_params import (_check_alpha, _check_beta, _check_cutoff, _check_d, 
                             _check_K, _check_maxit, _check_nexp, _check_nonneg, _check_scale, _check_table,
                             _check_void_ratio, _cross_check, _init_history, _moduli, _pack, _thesis,
                             _thesis_porous, initial_history_from_stress)
-from .dp_cap_porous import _por_ev, _por_g, _por_kt, _por_p, _return_por
-from .dp_cap_return import _inside, _moduli_k_g, _pb, _return, _surface_q
+from .dp_cap_porous import _por_ev, _por_g, _por_kt, _por_p
+from .dp_cap_return import _moduli_k_g, _return
+from .dp_cap_surface import _inside, _pb, _surface_q
 
 LAW_ID = 4
 
@@ -211,9 +212,9 @@ def _step(props, J, h_in, h_out, sig, w, dt):
             cut = True  # only the tension cutoff is violated
         else:
             if por:
-                p, q, evp, pb, des, surf, st, xx, g_end = _return_por(props, ev, es_tr, evp0)
+                p, q, evp, pb, des, surf, st, xx, g_end = _return(props, True, ev, es_tr, evp0, kk, gg)
             else:
-                p, q, evp, pb, des, surf, st = _return(props, p_tr, q_tr, evp0, kk, gg)
+                p, q, evp, pb, des, surf, st, _, _ = _return(props, False, p_tr, q_tr, evp0, kk, gg)
             if p < pc:
                 cut = True  # the shear/cap return ends beyond the cutoff: corner with the cutoff
             elif st != 0:

@@ -10,7 +10,8 @@ from .base import MaterialError, number, poisson, positive
 from .dp_cap_layout import (ELASTICITY, HISTORY, H_BE, H_EVP, H_PB, H_RHO, P_A, P_ALPHA, P_C, P_COSB, P_D,
                             P_EL, P_EPS0, P_N, P_PC, P_PT, P_R, P_RHO0, P_SINB, P_TAB, P_TANB, RHO_ICE)
 from .dp_cap_porous import _por_ev, _por_g
-from .dp_cap_return import _inside, _moduli_k_g, _pb
+from .dp_cap_return import _moduli_k_g
+from .dp_cap_surface import _inside, _pb
 
 THESIS_HARDENING = (  # thesis Table 3.7: pb (Pa), eps_vol_pl (log strain)
     (113.76, 0.0), (0.05e6, 0.593), (0.1e6, 0.669), (0.2e6, 0.806), (0.5e6, 0.944), (1.0e6, 1.083),
