@@ -232,9 +232,18 @@ def quat_to_matrix(q0, q1, q2, q3, R):
 
 
 @njit(cache=True, inline="always")
-def quat_premultiply(quat, i, d0, d1, d2, d3):
-    """quat[i] <- d quat[i] (Hamilton product with the unit quaternion d of an incremental rotation),
-    renormalised."""
+def quat_rotate(quat, i, w0, w1, w2, dt):
+    """quat[i] <- d quat[i]: the incremental rotation by the rotation vector w dt (exponential map,
+    d = (cos(phi/2), sin(phi/2) w/|w|), phi = |w| dt), as a Hamilton product, renormalised."""
+    wn = np.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
+    phi = wn * dt
+    if not (phi > 0.0):
+        return
+    sh = np.sin(0.5 * phi) / wn
+    d0 = np.cos(0.5 * phi)
+    d1 = sh * w0
+    d2 = sh * w1
+    d3 = sh * w2
     a0 = quat[i, 0]
     a1 = quat[i, 1]
     a2 = quat[i, 2]

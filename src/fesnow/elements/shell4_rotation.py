@@ -2,10 +2,9 @@
 damping reset (``shell4_kernels.py`` describes the element)."""
 from __future__ import annotations
 
-import numpy as np
 from numba import njit, prange
 
-from fesnow.linalg3 import quat_premultiply
+from fesnow.linalg3 import quat_rotate
 
 # rotation-update output columns
 ROT_KE, ROT_DAMP, ROT_WINT_OLD, ROT_WINT_NEW, ROT_WEXT_OLD, ROT_WEXT_NEW = range(6)
@@ -53,18 +52,7 @@ def rotation_update(inertia, mom, omega, quat, bc_map, bc_vel, alpha, dt_prev, d
                 inn += 0.5 * mi * dt * wn
                 ke += 0.5 * I * wm * wm
                 omega[i, d] = wn
-            w0 = omega[i, 0]
-            w1 = omega[i, 1]
-            w2 = omega[i, 2]
-            wn2 = np.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
-            phi = wn2 * dt
-            if phi > 0.0:
-                sh = np.sin(0.5 * phi) / wn2
-                d0 = np.cos(0.5 * phi)
-                d1 = sh * w0
-                d2 = sh * w1
-                d3 = sh * w2
-                quat_premultiply(quat, i, d0, d1, d2, d3)
+            quat_rotate(quat, i, omega[i, 0], omega[i, 1], omega[i, 2], dt)
         out[c, ROT_KE] = ke
         out[c, ROT_DAMP] = dd
         out[c, ROT_WINT_OLD] = io
@@ -95,12 +83,5 @@ def kinetic_reset(inertia, mom, omega, quat, bc_map, dt):
                 else:
                     w2 = th
                 omega[i, d] = 0.0
-        phi = np.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
-        if phi > 0.0:
-            sh = np.sin(0.5 * phi) / phi
-            d0 = np.cos(0.5 * phi)
-            d1 = sh * w0
-            d2 = sh * w1
-            d3 = sh * w2
-            quat_premultiply(quat, i, d0, d1, d2, d3)
+        quat_rotate(quat, i, w0, w1, w2, 1.0)  # the rotation vector theta itself
     return removed
