@@ -291,3 +291,17 @@ def test_bad_checkpoints_and_changed_mesh_on_resume_are_one_line_errors(tmp_path
     d["mesh"]["divisions"] = [4, 4, 2]
     r = run("run", write_case(tmp_path / "other.toml", d), "--resume", tmp_path / "r", "--quiet", "--no-plots")
     assert r.returncode == 2 and "Traceback" not in r.stderr and "'u' has shape" in r.stderr, r.stderr
+
+
+def test_a_checkpoint_from_before_the_tracked_penetration_loads():
+    """A checkpoint written before the contact pairs tracked the penetration across exposed surfaces has
+    no ``track`` and one column less in ``last``: they start at zero, the rest is copied; any other
+    missing array is an error naming it (negative control)."""
+    from fesnow.run.stages import _load_extra
+    track = np.ones(4)
+    _load_extra("interactions/pair0_x/track", track, None)
+    last = np.ones(26)
+    _load_extra("interactions/pair0_x/last", last, np.arange(25.0))
+    assert (track == 0).all() and (last[:25] == np.arange(25.0)).all() and last[25] == 0.0
+    with pytest.raises(KeyError, match="pair0_x/ft"):
+        _load_extra("interactions/pair0_x/ft", np.ones(4), None)

@@ -137,7 +137,8 @@ def _options(c: dict, friction_spec, where: str) -> PairOptions:
                        tangential_ratio=c["tangential_stiffness_ratio"], damping=c["damping"],
                        depth=c["max_penetration"], margin=c.get("search_margin_m"), friction_law=lid,
                        friction_params=fp, friction_desc=desc, distribution=c["distribution"],
-                       mortar_subcells=c["mortar_subcells"], offset_edges=c["offset_edges"])
+                       mortar_subcells=c["mortar_subcells"], offset_edges=c["offset_edges"],
+                       track_exposed=c["exposed_penetration"] == "track")
 
 
 def build_interactions(case, model) -> Interactions:

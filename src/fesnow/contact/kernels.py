@@ -30,7 +30,11 @@ velocities v^(n-1/2), step dt^(n-1/2) = dt_prev, coming step dt):
 * friction: the tangential force of the last step, projected on the new tangent plane, minus
   k_t dt_prev v_t (v_t the tangential relative velocity) is the trial force; beyond mu(v, p) f_n it is
   scaled back and the excess over k_t is the slip increment, dissipating mu f_n dslip;
-* the slave gets f = f_n n + f_t, master node a gets -N_a f (the analytic body gets -f at x_c).
+* the slave gets f = f_n n + f_t, master node a gets -N_a f (the analytic body gets -f at x_c);
+* surfaces that erosion exposes (a new master face, a new slave node) may already lie across the other
+  surface: the penetration found at exposure is tracked, not resisted (LS-DYNA's IGNORE = 1): the
+  node's reference depth d_r is that penetration, the force acts on -g - d_r only, and d_r shrinks to
+  -g whenever the node comes out (``_tracked_gap``; docs/contact.md, "Surfaces exposed by erosion").
 
 Energy: the contact forces go into f_ext, and the nodal kernel books their work into W_ext. Each
 kernel returns the same trapezoid work, 1/2 dt_prev (f^(n-1) + f^n) . (v_s - v_m)^(n-1/2), summed
@@ -56,8 +60,8 @@ P_RULE, P_FEL, P_FSOFT, P_CAP, P_EPS, P_KT, P_DAMP, P_DEPTH, P_DT, P_DTPREV, P_T
 NPAR = 14
 # per-chunk output columns
 (O_FNX, O_FNY, O_FNZ, O_FTX, O_FTY, O_FTZ, O_DFRIC, O_EN, O_ET, O_DVISC, O_PENR, O_PEN, O_NACT, O_SUMK,
- O_WORK, O_FN, O_KMIN, O_KMAX, O_BFX, O_BFY, O_BFZ, O_BMX, O_BMY, O_BMZ, O_DMAX) = range(25)
-OUT_W = 25
+ O_WORK, O_FN, O_KMIN, O_KMAX, O_BFX, O_BFY, O_BFZ, O_BMX, O_BMY, O_BMZ, O_DMAX, O_TRACK) = range(26)
+OUT_W = 26
 # status
 OPEN, STICK, SLIP = 0, 1, 2
 # project_quad's defaults as typed values for the callers inside kernels: an omitted argument or an int
@@ -342,6 +346,27 @@ def _book(acc, s, b, fn, fx, fy, fz, st, nx, ny, nz, vr0, vr1, vr2, dD, dvisc, k
 
 
 @njit(cache=True, inline="always")
+def _tracked_gap(acc, s, g, exposed, track):
+    """The gap the penalty acts on, less the tracked penetration d_r = track[s] of a surface exposed by
+    erosion (LS-DYNA IGNORE = 1): at exposure (``exposed``) d_r = max(d_r, -g); then g + d_r, with d_r
+    lowered to -g as the node comes out (and to 0 once it is out). The deepest d_r goes to O_TRACK."""
+    if exposed and -g > track[s]:
+        track[s] = -g
+    d = track[s]
+    if d <= 0.0:
+        return g
+    if g >= 0.0:
+        track[s] = 0.0
+        return g
+    if -g < d:
+        d = -g
+        track[s] = d
+    if d > acc[O_TRACK]:
+        acc[O_TRACK] = d
+    return g + d
+
+
+@njit(cache=True, inline="always")
 def _contact_node(acc, s, b, n, pen, nx, ny, nz, kel_m, area, mstar, vm0, vm1, vm2, v, par, law_id, fp, ft, slip,
                   kfz, nptr, nidx, fnorm, fkel, s_h, fs, fn_out, status_out, dtp):
     """A slave node in contact (penetration pen along the normal n, the master moving with vm): penalty
@@ -395,7 +420,7 @@ def reduce_out(out, last):
     for c in range(nc):
         for j in range(OUT_W):
             x = out[c, j]
-            if j == O_PENR or j == O_PEN or j == O_KMAX or j == O_DMAX:
+            if j == O_PENR or j == O_PEN or j == O_KMAX or j == O_DMAX or j == O_TRACK:
                 if x > last[j]:
                     last[j] = x
             elif j == O_KMIN:

@@ -6,15 +6,18 @@ import numpy as np
 from numba import njit, prange
 
 from .kernels import (MAXIT, NO_REJECT, O_DMAX, O_WORK, P_DEPTH, P_DTPREV, P_EDGES, P_MORTAR, P_SKIPPREV, P_TOL, _contact_node,
-                      _node_winv, _open_node, _prev_work_node, _reset_row, offset_edge_gap, project_quad)
+                      _node_winv, _open_node, _prev_work_node, _reset_row, _tracked_gap, offset_edge_gap, project_quad)
 
 
 @njit(parallel=True, cache=True)
 def node_face_contact(slaves, s_avec, nptr, nidx, fnorm, fkel, s_h, s_off, faces, f_kel, f_depth, f_off, f_flag, cptr, cand, X, u, v,
                       mass,
                       bc_map, par, law_id, fp, ft, slip, kfz, xi_last, face_last, fs, mface, mN, wn, wv, wc, b,
-                      fn_out, gap_out, status_out, area_out, u_build, xs, out):
+                      fn_out, gap_out, status_out, area_out, u_build, track, s_new, f_new, xs, out):
     """Node-to-face penalty contact of the slave nodes against the master faces (module docstring).
+
+    track, s_new, f_new: the tracked penetration per slave, and the slaves and master faces that erosion
+    exposed since the last step (``kernels._tracked_gap``).
 
     Writes this step's slave force fs[b, s], master face mface[b, s] (-1: open) and weights mN[b, s];
     fs[1-b], mface[1-b], mN[1-b] hold last step's (for the work). With par[P_MORTAR] the master side
@@ -53,6 +56,7 @@ def node_face_contact(slaves, s_avec, nptr, nidx, fnorm, fkel, s_h, s_off, faces
             bet = 0.0
             bn0 = bn1 = bn2 = 0.0
             bd = 1e300
+            deep = False  # a face rejected as too deep: the node is inside, not away
             eb = -1  # the deepest offset edge (offset_edge_gap)
             eg = 0.0
             exi = eet = en0 = en1 = en2 = 0.0
@@ -94,6 +98,7 @@ def node_face_contact(slaves, s_avec, nptr, nidx, fnorm, fkel, s_h, s_off, faces
                     continue
                 g = (p0 - cx) * nx + (p1 - cy) * ny + (p2 - cz) * nz - f_off[f] - s_off[s]
                 if g < -par[P_DEPTH] * f_depth[f]:
+                    deep = True
                     continue
                 d = abs(g)
                 if d < bd:
@@ -118,6 +123,9 @@ def node_face_contact(slaves, s_avec, nptr, nidx, fnorm, fkel, s_h, s_off, faces
                 face_last[s] = best
                 xi_last[s, 0] = min(1.0, max(-1.0, bxi))
                 xi_last[s, 1] = min(1.0, max(-1.0, bet))
+                bg = _tracked_gap(acc, s, bg, s_new[s] != 0 or f_new[best] != 0, track)
+            elif not deep:
+                track[s] = 0.0
             if best < 0 or bg >= 0.0:
                 _open_node(s, b, kfz, ft, fs, fn_out, status_out)
                 mface[b, s] = -1

@@ -8,7 +8,7 @@ from numba import njit, prange
 from fesnow.names import SHAPE_CYLINDER, SHAPE_PLANE
 
 from .kernels import (O_BFX, O_BFY, O_BFZ, O_BMX, O_BMY, O_BMZ, O_WORK, P_DEPTH, P_DTPREV, _contact_node,
-                      _node_winv, _open_node, _reset_row)
+                      _node_winv, _open_node, _reset_row, _tracked_gap)
 
 
 @njit(cache=True, inline="always")
@@ -54,11 +54,13 @@ def shape_gap(kind, sp, p0, p1, p2):
 
 @njit(parallel=True, cache=True)
 def node_shape_contact(slaves, s_avec, nptr, nidx, fnorm, fkel, s_h, s_off, kind, sp, body_x, body_v, body_w, X, u, v, mass, bc_map,
-                       par, law_id, fp, ft, slip, kfz, fs, rc, b, fn_out, gap_out, status_out, area_out, out):
+                       par, law_id, fp, ft, slip, kfz, fs, rc, b, fn_out, gap_out, status_out, area_out, track, s_new,
+                       out):
     """Node-to-analytic-surface penalty contact (module docstring); the surface belongs to a rigid body
     at body_x (reference point, t^n) moving with body_v, body_w (t^(n-1/2)). rc[b, s] is the contact
     point relative to body_x (for last step's work); the body's force and moment about body_x go to
-    out columns O_BF*, O_BM*."""
+    out columns O_BF*, O_BM*. track, s_new: the tracked penetration per slave and the slaves that erosion
+    exposed since the last step (``kernels._tracked_gap``)."""
     ns = slaves.shape[0]
     nch = out.shape[0]
     o = 1 - b
@@ -88,6 +90,10 @@ def node_shape_contact(slaves, s_avec, nptr, nidx, fnorm, fkel, s_h, s_off, kind
             a1 = s_avec[s, 1]
             a2 = s_avec[s, 2]
             an = nx * a0 + ny * a1 + nz * a2
+            if g >= 1e300:  # off the shape
+                track[s] = 0.0
+            elif g >= -depth * s_h[s]:
+                g = _tracked_gap(acc, s, g, s_new[s] != 0, track)
             if g >= 0.0 or g < -depth * s_h[s] or an > -0.1 * np.sqrt(a0 * a0 + a1 * a1 + a2 * a2):
                 _open_node(s, b, kfz, ft, fs, fn_out, status_out)
                 continue

@@ -31,7 +31,7 @@ from .surface import Surface
 from .tie_weights import face_dual_coefficients
 
 # accumulators (one float64 array, so that checkpoints restore them in place)
-A_WORK, A_DFRIC, A_DVISC, A_BUF, A_PEAK_PENR, A_PEAK_PEN, A_NBUILD, A_EPEN, _A_SPARE, A_WPEND, A_ERODED = range(11)
+A_WORK, A_DFRIC, A_DVISC, A_BUF, A_PEAK_PENR, A_PEAK_PEN, A_NBUILD, A_EPEN, A_PEAK_TRACK, A_WPEND, A_ERODED = range(11)
 NACC = 11
 
 
@@ -50,6 +50,7 @@ class PairOptions:
     distribution: str = "node"  # master reaction by the closest face's shape functions, or "mortar"
     mortar_subcells: int = 4
     offset_edges: bool = True  # a shell offset's rounded edges (kernels.offset_edge_gap)
+    track_exposed: bool = True  # penetration across surfaces that erosion exposes is tracked (kernels._tracked_gap)
     friction_law: int = 0
     friction_params: np.ndarray | None = None
     friction_desc: dict | None = None
@@ -75,6 +76,16 @@ class PairOptions:
         return np.asarray(self.friction_params, float)
 
 
+def new_faces(old: np.ndarray, new: np.ndarray) -> np.ndarray:
+    """1 for each face of ``new`` (rows of node ids) that is not a face of ``old``, in any node order."""
+    if not old.size:
+        return np.ones(new.shape[0], np.uint8)
+    key_o = np.sort(old, axis=1)
+    key_n = np.sort(new, axis=1)
+    both = np.unique(np.concatenate([key_o, key_n]), axis=0, return_inverse=True)[1].reshape(-1)
+    return (~np.isin(both[old.shape[0]:], both[:old.shape[0]])).astype(np.uint8)
+
+
 class _PairBase(ForceTerm):
     kind = "pair"
 
@@ -88,6 +99,7 @@ class _PairBase(ForceTerm):
         self.ft = np.zeros((ns, 3))
         self.slip = np.zeros(ns)
         self.kfz = np.zeros(ns)  # penalty stiffness of the current contact episode
+        self.track = np.zeros(ns)  # tracked penetration across an exposed surface (kernels._tracked_gap)
         self.fs = np.zeros((2, ns, 3))
         self.fn = np.zeros(ns)
         self.gap = np.full(ns, 1e300)
@@ -141,8 +153,9 @@ class _PairBase(ForceTerm):
         self.s_h = np.ascontiguousarray(slave.node_depth[sel])
         off = slave.node_offset if slave.node_offset is not None else np.zeros(slave.nodes.size)
         self.s_off = np.ascontiguousarray(off[sel])  # contact offset of the slave nodes (shell thickness)
+        self.s_new = np.zeros(sel.size, np.uint8)  # 1: exposed by erosion since the last step
 
-    _NODE_STATE = ("ft", "slip", "kfz", "fn", "gap", "status", "area")  # per slave node, kept by node id
+    _NODE_STATE = ("ft", "slip", "kfz", "fn", "gap", "status", "area", "track")  # per slave node, kept by node id
 
     def update_surfaces(self, solver) -> bool:
         """Recompute the surfaces from the blocks' erosion masks when they changed; the friction state
@@ -168,6 +181,8 @@ class _PairBase(ForceTerm):
         fs[:, has] = old_fs[:, pos[has]]
         self.fs = fs
         self.out = np.zeros((n_chunks(ns), ck.OUT_W))
+        if self.opts.track_exposed and old_nodes.size:
+            self.s_new[:] = ~has
         self._resize_slave_state(pos, has)
         return True
 
@@ -208,6 +223,8 @@ class _PairBase(ForceTerm):
         a[A_EPEN] = s[ck.O_EN] + s[ck.O_ET]
         a[A_PEAK_PENR] = max(a[A_PEAK_PENR], s[ck.O_PENR])
         a[A_PEAK_PEN] = max(a[A_PEAK_PEN], s[ck.O_PEN])
+        a[A_PEAK_TRACK] = max(a[A_PEAK_TRACK], s[ck.O_TRACK])
+        self.s_new[:] = 0  # exposure is news for one step
 
     def take_fext_work(self) -> float:
         """Work of this pair's forces booked in W_ext since the last call (the solver moves it to
@@ -238,11 +255,12 @@ class _PairBase(ForceTerm):
                                       float(s[ck.O_KMAX]) if s[ck.O_NACT] else None],
                 "frictional_dissipation_J": float(a[A_DFRIC]), "E_contact_J": -float(a[A_WORK]),
                 "stored_J": float(a[A_EPEN]), "viscous_J": float(a[A_DVISC]),
-                "broad_phase_builds": int(a[A_NBUILD])}
+                "broad_phase_builds": int(a[A_NBUILD]), "max_tracked_penetration_m": float(a[A_PEAK_TRACK])}
 
     def reset_stage_peaks(self) -> None:
         self.acc[A_PEAK_PENR] = 0.0
         self.acc[A_PEAK_PEN] = 0.0
+        self.acc[A_PEAK_TRACK] = 0.0
 
     def node_forces(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(slave nodes, this step's total contact force on each (ns, 3), its tangential part (ns, 3))."""
@@ -261,7 +279,8 @@ class _PairBase(ForceTerm):
 
     def state_arrays(self) -> dict[str, np.ndarray]:
         return {"ft": self.ft, "slip": self.slip, "kfz": self.kfz, "fs": self.fs, "acc": self.acc, "fn": self.fn,
-                "status": self.status, "gap": self.gap, "s_avec": self.s_avec, "s_fnorm": self.s_fnorm, "area": self.area}
+                "status": self.status, "gap": self.gap, "s_avec": self.s_avec, "s_fnorm": self.s_fnorm, "area": self.area,
+                "track": self.track}
 
 
 class NodeFacePair(_PairBase):
@@ -307,6 +326,7 @@ class NodeFacePair(_PairBase):
         self.f_off = np.ascontiguousarray(master.offset)
         self.f_rigid = np.ascontiguousarray(master.body >= 0)
         self.f_flag = np.zeros(master.nf, np.int64)  # affine / rigid, set at each build
+        self.f_new = np.zeros(master.nf, np.uint8)  # 1: exposed by erosion since the last step
         self.mnodes = np.ascontiguousarray(master.nodes)
         self.u_build_m = np.zeros((self.mnodes.size, 3))
         self._dmax_m = np.zeros(n_chunks(self.mnodes.size))
@@ -341,7 +361,10 @@ class NodeFacePair(_PairBase):
         sig = self.master.alive_signature(solver.state)
         if sig is not None and sig != self.master.built_sig:
             self._close_step_work(solver)
+            old = self.faces
             self._set_master(self.master.rebuilt(solver.state))
+            if self.opts.track_exposed:
+                self.f_new[:] = new_faces(old, self.faces)
             self.mface[:] = -1
             self.face_last[:] = -1
             self.built[0] = 0.0
@@ -412,10 +435,11 @@ class NodeFacePair(_PairBase):
                              self.s_off, self.faces, self.f_kel, self.f_depth, self.f_off, self.f_flag, self.cptr, self.cand, X, s.u, s.v, solver.mass, solver.drive.u.map, self.par,
                              self.opts.friction_law, self.fp, self.ft, self.slip, self.kfz, self.xi_last, self.face_last,
                              self.fs, self.mface, self.mN, self.wn, self.wv, self.wc, b, self.fn, self.gap,
-                             self.status, self.area, self.u_build_s, self.xs, self.out)
+                             self.status, self.area, self.u_build_s, self.track, self.s_new, self.f_new, self.xs, self.out)
         nf.scatter_node_face(self.slaves, self.faces, self.fs, self.mface, self.mN, self.wn, self.wv, self.wc,
                              self.mortar, b, s.fext)
         self._reduce()
+        self.f_new[:] = 0
         self.acc[A_BUF] = 1 - b
 
     def state_arrays(self) -> dict[str, np.ndarray]:
@@ -427,7 +451,9 @@ class NodeFacePair(_PairBase):
 
     def restore(self, X, u) -> None:
         """After a checkpoint load: the candidate list is rebuilt from the saved build positions (same
-        list as before the interruption)."""
+        list as before the interruption); the surfaces rebuilt for the eroded elements are no news."""
+        self.s_new[:] = 0
+        self.f_new[:] = 0
         if self.built[0]:
             ub = np.zeros_like(u)
             ub[self.slaves] = self.u_build_s
@@ -479,7 +505,7 @@ class NodeShapePair(_PairBase):
         nsh.node_shape_contact(self.slaves, self.s_avec, self.s_nptr, self.s_nidx, self.s_fnorm, self.s_fkel, self.s_h, self.s_off, kind, self.sp, self.body.x,
                               self.body.V, self.body.W, solver.model.X, s.u, s.v, solver.mass, solver.drive.u.map,
                               self.par, self.opts.friction_law, self.fp, self.ft, self.slip, self.kfz, self.fs, self.rc, b,
-                              self.fn, self.gap, self.status, self.area, self.out)
+                              self.fn, self.gap, self.status, self.area, self.track, self.s_new, self.out)
         nsh.scatter_slaves(self.slaves, self.fs, b, s.fext)
         self._reduce()
         L = self.last
@@ -500,5 +526,5 @@ class NodeShapePair(_PairBase):
         return d
 
     def restore(self, X, u) -> None:
-        pass
+        self.s_new[:] = 0
 
