@@ -503,11 +503,15 @@ def test_contact_surfaces_follow_erosion():
     assert (x[up["zmin"], 2] > 0.02 - 0.05 * h).all()  # nobody fell through
 
 
+def _sudden(track: bool) -> float:
+    return 0.1 if track else np.inf  # the contact key sudden_penetration; inf: resist every penetration
+
+
 def _exposure_run(track: bool) -> list[tuple[float, float]]:
     """A fixed stamp whose bottom nodes lie 1.2 h inside the base's top-centre element (deeper than the
     0.5 h that counts, so no contact) and 0.2 h below the top of the element under it; that element's
     face is exposed when the top one erodes. The stamp is then moved (kinematically, v = 0) to 0.15 h,
-    0.18 h, 0.1 h above the exposed face and 0.1 h below it. Returns (total normal force, tracked
+    0.18 h, 0.1 h above the exposed face and 0.08 h below it. Returns (total normal force, tracked
     penetration health) after each position. Both blocks are held (the penetration is the geometry's)."""
     h = 0.01
     model, sets = boxes([((0, 0, 0), (0.03, 0.03, 0.02), (3, 3, 2)),
@@ -517,7 +521,7 @@ def _exposure_run(track: bool) -> list[tuple[float, float]]:
     base, stamp = (np.unique(b.conn) for b in model.blocks)
     sol.set_drive(bcs=[(n, d, "fixed", 0, 0) for n in (base, stamp) for d in range(3)], amplitudes=[amp.UNIT])
     pair = NodeFacePair("up_lo", block_surface(model, 1), block_surface(model, 0),
-                        options(0.0, rule="element", track_exposed=track), slave_nodes=up["zmin"])
+                        options(0.0, rule="element", sudden=_sudden(track)), slave_nodes=up["zmin"])
     inter = Interactions([], [pair], [])
     inter.attach(sol)
     inter.stage_setup(sol)
@@ -532,7 +536,7 @@ def _exposure_run(track: bool) -> list[tuple[float, float]]:
     bs["dte"][e] = np.inf
     pair.elements_eroded(1)
     bottom = up["zmin"]
-    for z in (-0.2, -0.15, -0.18, 0.1, -0.1):  # stamp bottom relative to the exposed face, in h
+    for z in (-0.2, -0.15, -0.18, 0.1, -0.08):  # stamp bottom relative to the exposed face, in h
         sol.state.u[stamp, 2] += (0.01 + z * h) - (model.X[bottom[0], 2] + sol.state.u[bottom[0], 2])
         sol.step()
         out.append((float(pair.fn.sum()), pair.health()["max_tracked_penetration_m"]))
@@ -540,11 +544,12 @@ def _exposure_run(track: bool) -> list[tuple[float, float]]:
 
 
 def test_penetration_across_a_surface_exposed_by_erosion_is_tracked():
-    """LS-DYNA's IGNORE = 1 for the surfaces erosion exposes (kernels._tracked_gap): the stamp found
-    0.2 h inside the exposed face carries no force (resisting it, the negative control, pushes with the
-    full k 0.2 h); coming out to 0.15 h keeps it free, going back to 0.18 h is resisted by k 0.03 h only;
-    once out (+0.1 h) the tracking ends and 0.1 h of penetration carries the full k 0.1 h. Forces
-    compared with the resisting pair at equal penetration (same kernel), to 1e-9."""
+    """A sudden penetration is tracked (LS-DYNA IGNORE = 1, kernels._tracked_gap): the stamp found 0.2 h
+    inside the face erosion exposed carries no force (resisting it, the negative control, pushes with the
+    full k 0.2 h); coming out to 0.15 h keeps it free, going back to 0.18 h is resisted by k 0.03 h only
+    (a step's 0.03 h is no sudden jump); once out (+0.1 h) the tracking ends and 0.08 h of penetration
+    carries the full k 0.08 h. Forces compared with the resisting pair at equal penetration (same
+    kernel), to 1e-6."""
     t, r = _exposure_run(True), _exposure_run(False)
     assert t[0] == (0.0, 0.0) and r[0] == (0.0, 0.0)  # deeper than 0.5 h: no contact before the erosion
     k_h = r[1][0] / 0.2  # the resisting pair's force per unit penetration (in h)
@@ -554,13 +559,48 @@ def test_penetration_across_a_surface_exposed_by_erosion_is_tracked():
     assert abs(t[3][0] - 0.03 * k_h) < 1e-6 * k_h  # 0.18 h: 0.03 h further than the least depth 0.15 h
     assert abs(r[3][0] - 0.18 * k_h) < 1e-6 * k_h
     assert t[4][0] == 0.0 and r[4][0] == 0.0  # out
-    assert abs(t[5][0] - r[5][0]) < 1e-9 * r[5][0] and r[5][0] > 0.0  # tracking ended: full k 0.1 h
+    assert abs(t[5][0] - r[5][0]) < 1e-6 * r[5][0] and r[5][0] > 0.0  # tracking ended: full k 0.08 h
+
+
+def _edge_entry_run(track: bool) -> list[float]:
+    """A held stamp beside a held base, its bottom 0.3 h below the base's top, moved sideways over the
+    base in steps of 0.05 h (kinematically): the middle node of its bottom face enters the top faces
+    through the base's side (whose normal is square to the node's area vector, so it cannot catch it),
+    0.3 h deep at once. Returns the node's normal force after each move."""
+    h = 0.01
+    model, sets = boxes([((0, 0, 0), (0.03, 0.03, 0.02), (3, 3, 2)),
+                         ((0.0305, 0.011, 0.017), (0.008, 0.008, 0.004), (2, 2, 1))])
+    sol = Solver(model)
+    base, stamp = (np.unique(b.conn) for b in model.blocks)
+    sol.set_drive(bcs=[(n, d, "fixed", 0, 0) for n in (base, stamp) for d in range(3)], amplitudes=[amp.UNIT])
+    X = model.X
+    mid = stamp[(np.abs(X[stamp, 0] - 0.0345) < 1e-9) & (np.abs(X[stamp, 1] - 0.015) < 1e-9)
+                & (np.abs(X[stamp, 2] - 0.017) < 1e-9)]
+    pair = NodeFacePair("up_lo", block_surface(model, 1), block_surface(model, 0),
+                        options(0.0, rule="element", sudden=_sudden(track)), slave_nodes=mid)
+    inter = Interactions([], [pair], [])
+    inter.attach(sol)
+    inter.stage_setup(sol)
+    out = []
+    for _ in range(14):
+        sol.state.u[stamp, 0] -= 0.05 * h
+        sol.step()
+        out.append(float(pair.fn.sum()))
+    return out
+
+
+def test_a_node_entering_a_face_through_its_edge_is_tracked():
+    """The entry through an edge (the no-stud demo's 7.08 mm in one step, docs/contact.md): tracked, the
+    stamp's nodes carry no force while they stay at the depth they entered at; resisted (the negative
+    control), it gets k 0.3 h at once."""
+    t, r = _edge_entry_run(True), _edge_entry_run(False)
+    assert max(r) > 0.0 and max(t) < 1e-9 * max(r)  # rounding of the projection as it slides
 
 
 def _exposure_run_shape(track: bool) -> list[float]:
     """The same against a rigid body's plane 0.8 h above the base's floor (inside the base's top layer,
     deeper than 0.5 h under its top nodes): eroding the top-centre element exposes the four nodes under
-    it, 0.2 h inside the plane; they are then moved to 0.15, 0.18, -0.1 (out) and 0.1 h. Returns the
+    it, 0.2 h inside the plane; they are then moved to 0.15, 0.18, -0.1 (out) and 0.08 h. Returns the
     total normal force after each position."""
     h = 0.01
     model, sets = boxes([((0, 0, 0), (0.03, 0.03, 0.02), (3, 3, 2))])
@@ -572,7 +612,7 @@ def _exposure_run_shape(track: bool) -> list[float]:
     X = model.X
     centre = np.nonzero((np.abs(X[:, 0] - 0.015) < 0.006) & (np.abs(X[:, 1] - 0.015) < 0.006))[0]
     pair = NodeShapePair("punch", block_surface(model, 0), punch, 0,
-                         options(0.0, rule="element", track_exposed=track), slave_nodes=centre)
+                         options(0.0, rule="element", sudden=_sudden(track)), slave_nodes=centre)
     inter = Interactions([punch], [pair], [])
     inter.attach(sol)
     inter.stage_setup(sol, {"punch": [(d, "fixed", 0.0, 0) for d in range(6)]})
@@ -586,7 +626,7 @@ def _exposure_run_shape(track: bool) -> list[float]:
     bs["dte"][e] = np.inf
     pair.elements_eroded(1)
     mid = centre[np.abs(X[centre, 2] - 0.01) < 1e-9]
-    for z in (0.2, 0.15, 0.18, -0.1, 0.1):  # penetration of the exposed nodes, in h
+    for z in (0.2, 0.15, 0.18, -0.1, 0.08):  # penetration of the exposed nodes, in h
         sol.state.u[mid, 2] = (0.008 + z * h) - X[mid, 2]
         sol.step()
         out.append(float(pair.fn.sum()))
@@ -596,7 +636,7 @@ def _exposure_run_shape(track: bool) -> list[float]:
 def test_penetration_of_nodes_exposed_by_erosion_into_a_rigid_shape_is_tracked():
     """The node-to-shape kernel's tracking: as for the faces, exposed 0.2 h inside the punch's plane the
     nodes carry no force (the resisting pair: k 0.2 h), 0.15 h none, 0.18 h k 0.03 h, and after coming
-    out, 0.1 h the full k 0.1 h (1e-6 relative)."""
+    out, 0.08 h the full k 0.08 h (1e-6 relative)."""
     t, r = _exposure_run_shape(True), _exposure_run_shape(False)
     assert t[0] == 0.0 and r[0] == 0.0
     k_h = r[1] / 0.2

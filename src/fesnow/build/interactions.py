@@ -138,7 +138,7 @@ def _options(c: dict, friction_spec, where: str) -> PairOptions:
                        depth=c["max_penetration"], margin=c.get("search_margin_m"), friction_law=lid,
                        friction_params=fp, friction_desc=desc, distribution=c["distribution"],
                        mortar_subcells=c["mortar_subcells"], offset_edges=c["offset_edges"],
-                       track_exposed=c["exposed_penetration"] == "track")
+                       sudden=c["sudden_penetration"])
 
 
 def build_interactions(case, model) -> Interactions:

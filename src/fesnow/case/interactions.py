@@ -102,10 +102,10 @@ PENALTY = {
     "mortar_subcells": Scalar(I, default=4, check=positive, doc="quadrature of the mortar weights"),
     "offset_edges": Scalar(B, default=True, doc="a shell's contact offset is rounded at the face edges "
                                                 "(docs/contact.md, \"Offset edges\"); false: faces only"),
-    "exposed_penetration": Scalar(S, default="track", choices=("track", "resist"),
-                                  doc="a surface that erosion exposes already across the other one: track the "
-                                      "penetration found then and resist only further penetration (LS-DYNA "
-                                      "IGNORE = 1), or resist all of it at once (docs/contact.md)"),
+    "sudden_penetration": Scalar(F, default=0.1, check=non_negative,
+                                 doc="a node found deeper than last step by more than this many element depths "
+                                     "(in through an edge, or a face erosion exposed) is tracked: only further "
+                                     "penetration is resisted (LS-DYNA IGNORE = 1; docs/contact.md); inf: off"),
 }
 
 

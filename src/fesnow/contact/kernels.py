@@ -31,10 +31,11 @@ velocities v^(n-1/2), step dt^(n-1/2) = dt_prev, coming step dt):
   k_t dt_prev v_t (v_t the tangential relative velocity) is the trial force; beyond mu(v, p) f_n it is
   scaled back and the excess over k_t is the slip increment, dissipating mu f_n dslip;
 * the slave gets f = f_n n + f_t, master node a gets -N_a f (the analytic body gets -f at x_c);
-* surfaces that erosion exposes (a new master face, a new slave node) may already lie across the other
-  surface: the penetration found at exposure is tracked, not resisted (LS-DYNA's IGNORE = 1): the
-  node's reference depth d_r is that penetration, the force acts on -g - d_r only, and d_r shrinks to
-  -g whenever the node comes out (``_tracked_gap``; docs/contact.md, "Surfaces exposed by erosion").
+* a sudden penetration, deeper by more than P_SUDDEN element depths than the node's last step (no
+  approach does that in a step: the node came in through an edge, or erosion exposed the face), is
+  tracked, not resisted (LS-DYNA's IGNORE = 1): that depth is the node's reference depth d_r, the
+  force acts on -g - d_r only, and d_r shrinks to -g whenever the node comes out (``_tracked_gap``;
+  docs/contact.md, "Sudden penetration").
 
 Energy: the contact forces go into f_ext, and the nodal kernel books their work into W_ext. Each
 kernel returns the same trapezoid work, 1/2 dt_prev (f^(n-1) + f^n) . (v_s - v_m)^(n-1/2), summed
@@ -56,8 +57,9 @@ from .friction import friction_mu
 RULE_ELEMENT, RULE_SOFT, RULE_MAX, RULE_CONSTANT = 0, 1, 2, 3
 RULES = {"element": RULE_ELEMENT, "soft": RULE_SOFT, "max": RULE_MAX, "constant": RULE_CONSTANT}
 # parameter vector
-P_RULE, P_FEL, P_FSOFT, P_CAP, P_EPS, P_KT, P_DAMP, P_DEPTH, P_DT, P_DTPREV, P_TOL, P_MORTAR, P_SKIPPREV, P_EDGES = range(14)
-NPAR = 14
+(P_RULE, P_FEL, P_FSOFT, P_CAP, P_EPS, P_KT, P_DAMP, P_DEPTH, P_DT, P_DTPREV, P_TOL, P_MORTAR, P_SKIPPREV, P_EDGES,
+ P_SUDDEN) = range(15)
+NPAR = 15
 # per-chunk output columns
 (O_FNX, O_FNY, O_FNZ, O_FTX, O_FTY, O_FTZ, O_DFRIC, O_EN, O_ET, O_DVISC, O_PENR, O_PEN, O_NACT, O_SUMK,
  O_WORK, O_FN, O_KMIN, O_KMAX, O_BFX, O_BFY, O_BFZ, O_BMX, O_BMY, O_BMZ, O_DMAX, O_TRACK) = range(26)
@@ -346,11 +348,13 @@ def _book(acc, s, b, fn, fx, fy, fz, st, nx, ny, nz, vr0, vr1, vr2, dD, dvisc, k
 
 
 @njit(cache=True, inline="always")
-def _tracked_gap(acc, s, g, exposed, track):
-    """The gap the penalty acts on, less the tracked penetration d_r = track[s] of a surface exposed by
-    erosion (LS-DYNA IGNORE = 1): at exposure (``exposed``) d_r = max(d_r, -g); then g + d_r, with d_r
-    lowered to -g as the node comes out (and to 0 once it is out). The deepest d_r goes to O_TRACK."""
-    if exposed and -g > track[s]:
+def _tracked_gap(acc, s, g, g_prev, depth, par, track):
+    """The gap the penalty acts on, less the tracked penetration d_r = track[s] (LS-DYNA IGNORE = 1): a
+    penetration -g deeper than last step's (g_prev; 1e300: none) by more than P_SUDDEN x depth sets
+    d_r = -g; then g + d_r, with d_r lowered to -g as the node comes out (and to 0 once it is out).
+    The deepest d_r in force goes to O_TRACK."""
+    pen_prev = -g_prev if g_prev < 0.0 else 0.0
+    if -g - pen_prev > par[P_SUDDEN] * depth and -g > track[s]:
         track[s] = -g
     d = track[s]
     if d <= 0.0:

@@ -13,11 +13,10 @@ from .kernels import (MAXIT, NO_REJECT, O_DMAX, O_WORK, P_DEPTH, P_DTPREV, P_EDG
 def node_face_contact(slaves, s_avec, nptr, nidx, fnorm, fkel, s_h, s_off, faces, f_kel, f_depth, f_off, f_flag, cptr, cand, X, u, v,
                       mass,
                       bc_map, par, law_id, fp, ft, slip, kfz, xi_last, face_last, fs, mface, mN, wn, wv, wc, b,
-                      fn_out, gap_out, status_out, area_out, u_build, track, s_new, f_new, xs, out):
+                      fn_out, gap_out, status_out, area_out, u_build, track, xs, out):
     """Node-to-face penalty contact of the slave nodes against the master faces (module docstring).
 
-    track, s_new, f_new: the tracked penetration per slave, and the slaves and master faces that erosion
-    exposed since the last step (``kernels._tracked_gap``).
+    track: the tracked penetration per slave (``kernels._tracked_gap``).
 
     Writes this step's slave force fs[b, s], master face mface[b, s] (-1: open) and weights mN[b, s];
     fs[1-b], mface[1-b], mN[1-b] hold last step's (for the work). With par[P_MORTAR] the master side
@@ -118,12 +117,13 @@ def node_face_contact(slaves, s_avec, nptr, nidx, fnorm, fkel, s_h, s_off, faces
                 bn0 = en0
                 bn1 = en1
                 bn2 = en2
+            g_prev = gap_out[s]
             gap_out[s] = bg if best >= 0 else 1e300
             if best >= 0:
                 face_last[s] = best
                 xi_last[s, 0] = min(1.0, max(-1.0, bxi))
                 xi_last[s, 1] = min(1.0, max(-1.0, bet))
-                bg = _tracked_gap(acc, s, bg, s_new[s] != 0 or f_new[best] != 0, track)
+                bg = _tracked_gap(acc, s, bg, g_prev, f_depth[best], par, track)
             elif not deep:
                 track[s] = 0.0
             if best < 0 or bg >= 0.0:

@@ -54,13 +54,11 @@ def shape_gap(kind, sp, p0, p1, p2):
 
 @njit(parallel=True, cache=True)
 def node_shape_contact(slaves, s_avec, nptr, nidx, fnorm, fkel, s_h, s_off, kind, sp, body_x, body_v, body_w, X, u, v, mass, bc_map,
-                       par, law_id, fp, ft, slip, kfz, fs, rc, b, fn_out, gap_out, status_out, area_out, track, s_new,
-                       out):
+                       par, law_id, fp, ft, slip, kfz, fs, rc, b, fn_out, gap_out, status_out, area_out, track, out):
     """Node-to-analytic-surface penalty contact (module docstring); the surface belongs to a rigid body
     at body_x (reference point, t^n) moving with body_v, body_w (t^(n-1/2)). rc[b, s] is the contact
     point relative to body_x (for last step's work); the body's force and moment about body_x go to
-    out columns O_BF*, O_BM*. track, s_new: the tracked penetration per slave and the slaves that erosion
-    exposed since the last step (``kernels._tracked_gap``)."""
+    out columns O_BF*, O_BM*. track: the tracked penetration per slave (``kernels._tracked_gap``)."""
     ns = slaves.shape[0]
     nch = out.shape[0]
     o = 1 - b
@@ -85,6 +83,7 @@ def node_shape_contact(slaves, s_avec, nptr, nidx, fnorm, fkel, s_h, s_off, kind
             p2 = X[n, 2] + u[n, 2]
             g, nx, ny, nz, cx, cy, cz = shape_gap(kind, sp, p0, p1, p2)
             g -= s_off[s]
+            g_prev = gap_out[s]
             gap_out[s] = g
             a0 = s_avec[s, 0]
             a1 = s_avec[s, 1]
@@ -93,7 +92,7 @@ def node_shape_contact(slaves, s_avec, nptr, nidx, fnorm, fkel, s_h, s_off, kind
             if g >= 1e300:  # off the shape
                 track[s] = 0.0
             elif g >= -depth * s_h[s]:
-                g = _tracked_gap(acc, s, g, s_new[s] != 0, track)
+                g = _tracked_gap(acc, s, g, g_prev, s_h[s], par, track)
             if g >= 0.0 or g < -depth * s_h[s] or an > -0.1 * np.sqrt(a0 * a0 + a1 * a1 + a2 * a2):
                 _open_node(s, b, kfz, ft, fs, fn_out, status_out)
                 continue

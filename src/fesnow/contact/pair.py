@@ -50,7 +50,7 @@ class PairOptions:
     distribution: str = "node"  # master reaction by the closest face's shape functions, or "mortar"
     mortar_subcells: int = 4
     offset_edges: bool = True  # a shell offset's rounded edges (kernels.offset_edge_gap)
-    track_exposed: bool = True  # penetration across surfaces that erosion exposes is tracked (kernels._tracked_gap)
+    sudden: float = 0.1  # a penetration deeper by this many element depths than last step's is tracked
     friction_law: int = 0
     friction_params: np.ndarray | None = None
     friction_desc: dict | None = None
@@ -68,22 +68,13 @@ class PairOptions:
         p[ck.P_TOL] = self.inside_tol
         p[ck.P_MORTAR] = 1.0 if self.distribution == "mortar" else 0.0
         p[ck.P_EDGES] = 1.0 if self.offset_edges else 0.0
+        p[ck.P_SUDDEN] = self.sudden
         return p
 
     def fparams(self) -> np.ndarray:
         if self.friction_params is None:
             return np.zeros(NPARAMS)
         return np.asarray(self.friction_params, float)
-
-
-def new_faces(old: np.ndarray, new: np.ndarray) -> np.ndarray:
-    """1 for each face of ``new`` (rows of node ids) that is not a face of ``old``, in any node order."""
-    if not old.size:
-        return np.ones(new.shape[0], np.uint8)
-    key_o = np.sort(old, axis=1)
-    key_n = np.sort(new, axis=1)
-    both = np.unique(np.concatenate([key_o, key_n]), axis=0, return_inverse=True)[1].reshape(-1)
-    return (~np.isin(both[old.shape[0]:], both[:old.shape[0]])).astype(np.uint8)
 
 
 class _PairBase(ForceTerm):
@@ -153,7 +144,6 @@ class _PairBase(ForceTerm):
         self.s_h = np.ascontiguousarray(slave.node_depth[sel])
         off = slave.node_offset if slave.node_offset is not None else np.zeros(slave.nodes.size)
         self.s_off = np.ascontiguousarray(off[sel])  # contact offset of the slave nodes (shell thickness)
-        self.s_new = np.zeros(sel.size, np.uint8)  # 1: exposed by erosion since the last step
 
     _NODE_STATE = ("ft", "slip", "kfz", "fn", "gap", "status", "area", "track")  # per slave node, kept by node id
 
@@ -181,8 +171,6 @@ class _PairBase(ForceTerm):
         fs[:, has] = old_fs[:, pos[has]]
         self.fs = fs
         self.out = np.zeros((n_chunks(ns), ck.OUT_W))
-        if self.opts.track_exposed and old_nodes.size:
-            self.s_new[:] = ~has
         self._resize_slave_state(pos, has)
         return True
 
@@ -224,7 +212,6 @@ class _PairBase(ForceTerm):
         a[A_PEAK_PENR] = max(a[A_PEAK_PENR], s[ck.O_PENR])
         a[A_PEAK_PEN] = max(a[A_PEAK_PEN], s[ck.O_PEN])
         a[A_PEAK_TRACK] = max(a[A_PEAK_TRACK], s[ck.O_TRACK])
-        self.s_new[:] = 0  # exposure is news for one step
 
     def take_fext_work(self) -> float:
         """Work of this pair's forces booked in W_ext since the last call (the solver moves it to
@@ -326,7 +313,6 @@ class NodeFacePair(_PairBase):
         self.f_off = np.ascontiguousarray(master.offset)
         self.f_rigid = np.ascontiguousarray(master.body >= 0)
         self.f_flag = np.zeros(master.nf, np.int64)  # affine / rigid, set at each build
-        self.f_new = np.zeros(master.nf, np.uint8)  # 1: exposed by erosion since the last step
         self.mnodes = np.ascontiguousarray(master.nodes)
         self.u_build_m = np.zeros((self.mnodes.size, 3))
         self._dmax_m = np.zeros(n_chunks(self.mnodes.size))
@@ -361,10 +347,7 @@ class NodeFacePair(_PairBase):
         sig = self.master.alive_signature(solver.state)
         if sig is not None and sig != self.master.built_sig:
             self._close_step_work(solver)
-            old = self.faces
             self._set_master(self.master.rebuilt(solver.state))
-            if self.opts.track_exposed:
-                self.f_new[:] = new_faces(old, self.faces)
             self.mface[:] = -1
             self.face_last[:] = -1
             self.built[0] = 0.0
@@ -435,11 +418,10 @@ class NodeFacePair(_PairBase):
                              self.s_off, self.faces, self.f_kel, self.f_depth, self.f_off, self.f_flag, self.cptr, self.cand, X, s.u, s.v, solver.mass, solver.drive.u.map, self.par,
                              self.opts.friction_law, self.fp, self.ft, self.slip, self.kfz, self.xi_last, self.face_last,
                              self.fs, self.mface, self.mN, self.wn, self.wv, self.wc, b, self.fn, self.gap,
-                             self.status, self.area, self.u_build_s, self.track, self.s_new, self.f_new, self.xs, self.out)
+                             self.status, self.area, self.u_build_s, self.track, self.xs, self.out)
         nf.scatter_node_face(self.slaves, self.faces, self.fs, self.mface, self.mN, self.wn, self.wv, self.wc,
                              self.mortar, b, s.fext)
         self._reduce()
-        self.f_new[:] = 0
         self.acc[A_BUF] = 1 - b
 
     def state_arrays(self) -> dict[str, np.ndarray]:
@@ -451,9 +433,7 @@ class NodeFacePair(_PairBase):
 
     def restore(self, X, u) -> None:
         """After a checkpoint load: the candidate list is rebuilt from the saved build positions (same
-        list as before the interruption); the surfaces rebuilt for the eroded elements are no news."""
-        self.s_new[:] = 0
-        self.f_new[:] = 0
+        list as before the interruption)."""
         if self.built[0]:
             ub = np.zeros_like(u)
             ub[self.slaves] = self.u_build_s
@@ -505,7 +485,7 @@ class NodeShapePair(_PairBase):
         nsh.node_shape_contact(self.slaves, self.s_avec, self.s_nptr, self.s_nidx, self.s_fnorm, self.s_fkel, self.s_h, self.s_off, kind, self.sp, self.body.x,
                               self.body.V, self.body.W, solver.model.X, s.u, s.v, solver.mass, solver.drive.u.map,
                               self.par, self.opts.friction_law, self.fp, self.ft, self.slip, self.kfz, self.fs, self.rc, b,
-                              self.fn, self.gap, self.status, self.area, self.track, self.s_new, self.out)
+                              self.fn, self.gap, self.status, self.area, self.track, self.out)
         nsh.scatter_slaves(self.slaves, self.fs, b, s.fext)
         self._reduce()
         L = self.last
@@ -526,5 +506,5 @@ class NodeShapePair(_PairBase):
         return d
 
     def restore(self, X, u) -> None:
-        self.s_new[:] = 0
+        pass
 
