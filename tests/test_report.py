@@ -407,7 +407,8 @@ def test_health_flags_an_unsettled_window():
     """A steady window whose load is 3 % off the set load, a torque-free window whose V/omega drifts
     1.5 %, or a window whose H/Fz changes by 0.05 is flagged in the health table; 1 %, 0.6 % and 0.01
     (the tolerances are 2 %, 1 % and 0.02) are not. A stage whose deepest penetration is 0.7 of the
-    element depth (limit 0.1) or that eroded snow is flagged; 0.04 and no erosion are not."""
+    element depth (limit 0.1), that tracked a sudden penetration or that eroded snow is flagged; 0.04,
+    none tracked and no erosion are not."""
     from fesnow.report.data import RunData, health_rows
     st = [{"name": "slip", "status": "completed", "wheel": {"mode": "steady_slip", "load_error": 0.03}},
           {"name": "run_in", "status": "completed", "wheel": {"mode": "free_rolling", "load_error": 0.01,
@@ -416,8 +417,11 @@ def test_health_flags_an_unsettled_window():
                                                           "V_omega_drift": 0.006, "H_Fz_drift": 0.01}},
           {"name": "brake", "status": "completed", "wheel": {"mode": "steady_slip", "load_error": 0.01,
                                                              "H_Fz_drift": -0.05}},
-          {"name": "sweep", "status": "completed", "health": {"max_penetration_ratio": 0.7, "eroded_mass_kg": 0.0064}},
-          {"name": "roll", "status": "completed", "health": {"max_penetration_ratio": 0.04, "eroded_mass_kg": 0.0}}]
+          {"name": "sweep", "status": "completed", "health": {"max_penetration_ratio": 0.7, "eroded_mass_kg": 0.0064,
+                                                               "contact": {"a": {"max_tracked_penetration_m": 0.0},
+                                                                           "b": {"max_tracked_penetration_m": 0.0071}}}},
+          {"name": "roll", "status": "completed", "health": {"max_penetration_ratio": 0.04, "eroded_mass_kg": 0.0,
+                                                              "contact": {"a": {"max_tracked_penetration_m": 0.0}}}}]
     rows = {r["stage"]: r["flags"] for r in health_rows(RunData(Path("x"), "x", {"stages": st}))}
     assert rows == {"slip": "load off", "run_in": "V/omega drifting", "ok": "", "brake": "H drifting",
-                    "sweep": "deep penetration, snow eroded", "roll": ""}
+                    "sweep": "deep penetration, sudden penetration tracked, snow eroded", "roll": ""}

@@ -312,7 +312,7 @@ def load_measured(path: str | Path) -> list[dict]:
 # --------------------------------------------------------------------------- health
 HEALTH_COLUMNS = ("stage", "status", "kind", "steps", "wall_s", "energy_error", "hourglass_share",
                   "added_mass_kg", "added_axle_inertia_kgm2", "max_penetration_m", "max_penetration_ratio", "ke_ie_end",
-                  "eroded_mass_kg", "load_error", "V_omega_drift", "H_Fz_drift")
+                  "max_tracked_penetration_m", "eroded_mass_kg", "load_error", "V_omega_drift", "H_Fz_drift")
 
 #: a wheel stage's measuring window is unsettled beyond these (issue 11's steady-slip protocol): the mean
 #: load against the set load, and the drift of V/omega over a torque-free window
@@ -320,6 +320,12 @@ LOAD_ERROR_LIMIT = 0.02
 DRIFT_LIMIT = 0.01
 #: a contact penetration deeper than this fraction of the element depth under the face is flagged
 PENETRATION_RATIO_LIMIT = 0.1
+
+
+def _pairs_max(h: dict, key: str) -> float:
+    """The largest ``key`` over the stage's contact pairs (nan: none has it)."""
+    v = [x for x in (_num(c.get(key)) for c in (h.get("contact") or {}).values()) if math.isfinite(x)]
+    return max(v, default=math.nan)
 
 
 def _num(v) -> float:
@@ -390,6 +396,7 @@ def health_rows(run: RunData) -> list[dict]:
             if any(k in h for k in ("max_penetration_m", "max_contact_penetration_m"))
             else _hist_last(hist, "max_penetration_m", how="max"),
             "max_penetration_ratio": _first(h, "max_penetration_ratio"),
+            "max_tracked_penetration_m": _pairs_max(h, "max_tracked_penetration_m"),
             "ke_ie_end": ke if qs else math.nan,
             "eroded_mass_kg": _first(h, "eroded_mass_kg") if "eroded_mass_kg" in h
             else _hist_last(hist, "eroded_mass_kg"),
@@ -418,6 +425,8 @@ def health_rows(run: RunData) -> list[dict]:
             flags.append("H drifting")
         if row["max_penetration_ratio"] > PENETRATION_RATIO_LIMIT:
             flags.append("deep penetration")
+        if row["max_tracked_penetration_m"] > 0.0:
+            flags.append("sudden penetration tracked")
         if row["eroded_mass_kg"] > 0.0:
             flags.append("snow eroded")
         row["flags"] = ", ".join(flags)
