@@ -68,6 +68,15 @@ def _surface_q(props, p, evp):
     return q if q > 0.0 else 0.0
 
 
+@njit(cache=True, inline="always")
+def _root(ww, hdw):
+    """sqrt(ww) and its rate hdw / sqrt(ww) (hdw = d(ww)/2); (0, 0, False) where ww <= 0."""
+    if ww > 0.0:
+        sq = math.sqrt(ww)
+        return sq, hdw / sq, True
+    return 0.0, 0.0, False
+
+
 @njit(cache=True)
 def _graph(props, p, u, du, ds, dds, pb, kt):
     """Surface point q = Y(p) reached at u = p - pa, its slope along the return (du, dds: d/dx of u and
@@ -79,28 +88,14 @@ def _graph(props, p, u, du, ds, dds, pb, kt):
     if u >= 0.0:  # cap, associated: g ~ ((p - pa)/R^2, q/c^2)
         w = R * ds
         wmu = pb - p  # = w - u (pa + R ds = pb), computed without cancellation near the cap end
-        ww = wmu * (w + u)
-        if ww > 0.0:
-            sq = math.sqrt(ww)
-            dsq = (w * R * dds - u * du) / sq
-        else:
-            sq = 0.0
-            dsq = 0.0
-            okd = False
+        sq, dsq, okd = _root(wmu * (w + u), w * R * dds - u * du)
         q = (c / R) * sq
         dq = (c / R) * dsq
         return q, dq, u / (R * R), du / (R * R), okd
     if al > 0.0 and u >= -al * ds * props[P_SINB]:  # transition
         rad = al * ds
-        ww = rad * rad - u * u
         k1 = 1.0 - al / props[P_COSB]
-        if ww > 0.0:
-            sq = math.sqrt(ww)
-            dsq = (rad * al * dds - u * du) / sq
-        else:
-            sq = 0.0
-            dsq = 0.0
-            okd = False
+        sq, dsq, okd = _root(rad * rad - u * u, rad * al * dds - u * du)
         q = k1 * ds + sq
         dq = k1 * dds + dsq
     else:  # shear line
