@@ -1,7 +1,7 @@
 """Verification of the modified Drucker-Prager/cap law (``drucker_prager_cap``), point level.
 
 Each test states its tolerance in its assert messages. The yield functions used to check the kernel are
-written out again here from design.md section 4 (Fs, Fc, pa, table interpolation by numpy), independent of
+written out again here from docs/snow_cap.md section 1 (Fs, Fc, pa, table interpolation by numpy), independent of
 the kernel's own graph form of the surface.
 """
 from __future__ import annotations
@@ -31,7 +31,7 @@ TAB = np.array(THESIS_HARDENING)  # columns pb, eps_vol_pl
 H = {name: i for i, name in enumerate(dp_cap.HISTORY)}
 
 
-# --- independent reference formulas (design.md section 4, alpha = 0, K = 1 so t = q) --------------
+# --- independent reference formulas (docs/snow_cap.md section 1, alpha = 0, K = 1 so t = q) --------------
 def pb_ref(evp):
     return float(np.interp(evp, TAB[:, 1], TAB[:, 0]))
 
@@ -397,7 +397,7 @@ def test_cap_path_csv_and_rows(tmp_path):
 
 
 def test_transition_surface_alpha_positive():
-    """alpha > 0: states on Fs, Ft or Fc (written out from design.md) within 1e-9 of the surface size;
+    """alpha > 0: states on Fs, Ft or Fc (written out from docs/snow_cap.md section 1) within 1e-9 of the surface size;
     triaxial failure then lies on the transition, at most alpha (1/cos(beta) - 1) ds below the line."""
     al = 0.05
     props = LAW.pack(LAW.resolve({**NOCUT, "alpha": al}))  # the transition lies on the tension side

@@ -448,7 +448,7 @@ def test_table_3_2_presets():
         q = nh.resolve({"preset": name})
         assert q["density"] == rho and q["D1"] == d1
         np.testing.assert_allclose(nh.moduli(q), (K, G), rtol=1e-14)
-        assert 20.0 < K / G < 260.0  # design.md: K0/mu0 about 23-250
+        assert 20.0 < K / G < 260.0  # K0/mu0 = 2/(D1 mu0) of the tire presets (thesis Table 3.2), about 23-250
     K, G = mr.moduli(mr.resolve({"preset": "belt"}))
     np.testing.assert_allclose([G, K], [2.17124e6, 5e7], rtol=1e-14)
     # a preset value can be overridden

@@ -1,6 +1,6 @@
 """Modified Drucker-Prager/cap plasticity for snow (Abaqus form), finite strain, point level.
 
-Yield surface (design.md section 4; Abaqus Analysis User's Guide, "Modified Drucker-Prager/Cap model"),
+Yield surface (docs/snow_cap.md section 1; Abaqus Analysis User's Guide, "Modified Drucker-Prager/Cap model"),
 with p = -tr(sigma)/3 (compression positive), q the Mises stress and t = q (K = 1, see below):
 
 * shear failure  Fs = t - p tan(beta) - d                          (p <= pa - alpha ds sin(beta))
