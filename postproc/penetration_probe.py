@@ -7,7 +7,7 @@ penetration, episode penalty stiffness k, normal force, nodal mass, velocity and
 OUT/probe.json (a list of records) and prints, per pair, the deepest records and the nodes most often
 deepest; a static penetration sits at fn/k, a single-step event does not.
 
-    python postproc/penetration_probe.py CASE.toml OUT SRC_RUN [--damping 0.2] [--min-mm 0.2]
+    python postproc/penetration_probe.py CASE.toml OUT SRC_RUN [--damping 0.2] [--min-mm 0.2] [--sudden inf]
 """
 from __future__ import annotations
 
@@ -49,6 +49,8 @@ def main() -> None:
     ap.add_argument("src_run", help="a finished run of the same case's earlier stages")
     ap.add_argument("--damping", type=float, default=0.0, help="normal contact damping on every pair naming snow")
     ap.add_argument("--min-mm", type=float, default=0.2, help="record penetrations deeper than this (mm)")
+    ap.add_argument("--sudden", type=float, default=None,
+                    help="sudden_penetration on every pair (inf: resist every penetration, docs/contact.md)")
     a = ap.parse_args()
     out, src = Path(a.out), Path(a.src_run)
     raw = read_raw_case(Path(a.case))
@@ -56,6 +58,8 @@ def main() -> None:
     for c in raw.get("contact", []):
         if a.damping > 0 and "snow" in c["name"]:
             c["damping"] = a.damping
+        if a.sudden is not None:
+            c["sudden_penetration"] = a.sudden
     case = validate_case(raw, Path(a.case))
     i = len(case.stages) - 1
     runner = StageRunner(case, out, progress=False)
