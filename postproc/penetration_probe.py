@@ -7,7 +7,7 @@ penetration, episode penalty stiffness k, normal force, nodal mass, velocity and
 OUT/probe.json (a list of records) and prints, per pair, the deepest records and the nodes most often
 deepest; a static penetration sits at fn/k, a single-step event does not.
 
-    python postproc/penetration_probe.py CASE.toml OUT SRC_RUN [--damping 0.2] [--min-mm 0.2] [--sudden inf]
+    python postproc/penetration_probe.py CASE.toml OUT SRC_RUN [--damping 0.2] [--min-mm 0.2] [--sudden 1]
 """
 from __future__ import annotations
 
@@ -50,7 +50,7 @@ def main() -> None:
     ap.add_argument("--damping", type=float, default=0.0, help="normal contact damping on every pair naming snow")
     ap.add_argument("--min-mm", type=float, default=0.2, help="record penetrations deeper than this (mm)")
     ap.add_argument("--sudden", type=float, default=None,
-                    help="sudden_penetration on every pair (inf: resist every penetration, docs/contact.md)")
+                    help="sudden_penetration on every pair (1: resist every penetration, docs/contact.md)")
     a = ap.parse_args()
     out, src = Path(a.out), Path(a.src_run)
     raw = read_raw_case(Path(a.case))

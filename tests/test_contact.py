@@ -504,7 +504,7 @@ def test_contact_surfaces_follow_erosion():
 
 
 def _sudden(track: bool) -> float:
-    return 0.1 if track else np.inf  # the contact key sudden_penetration; inf: resist every penetration
+    return 0.1 if track else 1.0  # the contact key sudden_penetration; 1 (>= the depth limit 0.5): resist all
 
 
 def _exposure_run(track: bool) -> list[tuple[float, float]]:

@@ -105,7 +105,8 @@ PENALTY = {
     "sudden_penetration": Scalar(F, default=0.1, check=non_negative,
                                  doc="a node found deeper than last step by more than this many element depths "
                                      "(in through an edge, or a face erosion exposed) is tracked: only further "
-                                     "penetration is resisted (LS-DYNA IGNORE = 1; docs/contact.md); inf: off"),
+                                     "penetration is resisted (LS-DYNA IGNORE = 1; docs/contact.md); max_penetration "
+                                     "or more: off"),
 }
 
 
