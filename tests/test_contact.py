@@ -539,7 +539,8 @@ def _exposure_run(track: bool) -> list[tuple[float, float]]:
     for z in (-0.2, -0.15, -0.18, 0.1, -0.08):  # stamp bottom relative to the exposed face, in h
         sol.state.u[stamp, 2] += (0.01 + z * h) - (model.X[bottom[0], 2] + sol.state.u[bottom[0], 2])
         sol.step()
-        out.append((float(pair.fn.sum()), pair.health()["max_tracked_penetration_m"]))
+        out.append((float(pair.fn.sum()), pair.health()["max_tracked_penetration_m"],
+                    pair.history()["C_up_lo_tracked_nodes"]))
     return out
 
 
@@ -555,6 +556,7 @@ def test_penetration_across_a_surface_exposed_by_erosion_is_tracked():
     k_h = r[1][0] / 0.2  # the resisting pair's force per unit penetration (in h)
     assert k_h > 0.0 and t[1][0] == 0.0  # exposed at 0.2 h: tracked, no force
     assert abs(t[1][1] - 0.002) < 1e-9 and r[1][1] == 0.0  # the tracked 0.2 h in the health
+    assert t[1][2] == 9 and r[1][2] == 0 and t[4][2] == 0  # the stamp's 3 x 3 bottom nodes, in the history
     assert t[2][0] == 0.0  # 0.15 h: out by 0.05 h, still inside, free
     assert abs(t[3][0] - 0.03 * k_h) < 1e-6 * k_h  # 0.18 h: 0.03 h further than the least depth 0.15 h
     assert abs(r[3][0] - 0.18 * k_h) < 1e-6 * k_h

@@ -62,8 +62,8 @@ RULES = {"element": RULE_ELEMENT, "soft": RULE_SOFT, "max": RULE_MAX, "constant"
 NPAR = 15
 # per-chunk output columns
 (O_FNX, O_FNY, O_FNZ, O_FTX, O_FTY, O_FTZ, O_DFRIC, O_EN, O_ET, O_DVISC, O_PENR, O_PEN, O_NACT, O_SUMK,
- O_WORK, O_FN, O_KMIN, O_KMAX, O_BFX, O_BFY, O_BFZ, O_BMX, O_BMY, O_BMZ, O_DMAX, O_TRACK) = range(26)
-OUT_W = 26
+ O_WORK, O_FN, O_KMIN, O_KMAX, O_BFX, O_BFY, O_BFZ, O_BMX, O_BMY, O_BMZ, O_DMAX, O_TRACK, O_NTRACK) = range(27)
+OUT_W = 27
 # status
 OPEN, STICK, SLIP = 0, 1, 2
 # project_quad's defaults as typed values for the callers inside kernels: an omitted argument or an int
@@ -352,7 +352,7 @@ def _tracked_gap(acc, s, g, g_prev, depth, par, track):
     """The gap the penalty acts on, less the tracked penetration d_r = track[s] (LS-DYNA IGNORE = 1): a
     penetration -g deeper than last step's (g_prev; 1e300: none) by more than P_SUDDEN x depth sets
     d_r = -g; then g + d_r, with d_r lowered to -g as the node comes out (and to 0 once it is out).
-    The deepest d_r in force goes to O_TRACK."""
+    The deepest d_r in force goes to O_TRACK, the count of nodes with one to O_NTRACK."""
     pen_prev = -g_prev if g_prev < 0.0 else 0.0
     if -g - pen_prev > par[P_SUDDEN] * depth and -g > track[s]:
         track[s] = -g
@@ -367,6 +367,7 @@ def _tracked_gap(acc, s, g, g_prev, depth, par, track):
         track[s] = d
     if d > acc[O_TRACK]:
         acc[O_TRACK] = d
+    acc[O_NTRACK] += 1.0
     return g + d
 
 

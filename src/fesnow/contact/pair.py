@@ -233,7 +233,8 @@ class _PairBase(ForceTerm):
                 f"C_{n}_Fn": s[ck.O_FN], f"C_{n}_D_fric": a[A_DFRIC], f"C_{n}_D_visc": a[A_DVISC],
                 f"C_{n}_E_pen": a[A_EPEN], f"C_{n}_E_contact": -a[A_WORK],
                 f"C_{n}_pen_ratio": s[ck.O_PENR], f"C_{n}_pen_m": s[ck.O_PEN], f"C_{n}_active": s[ck.O_NACT],
-                f"C_{n}_k_mean": s[ck.O_SUMK] / max(s[ck.O_NACT], 1.0)}
+                f"C_{n}_k_mean": s[ck.O_SUMK] / max(s[ck.O_NACT], 1.0),
+                f"C_{n}_tracked_m": s[ck.O_TRACK], f"C_{n}_tracked_nodes": s[ck.O_NTRACK]}
 
     def health(self) -> dict:
         a, s = self.acc, self.last
