@@ -211,10 +211,11 @@ def _step(props, J, h_in, h_out, sig, w, dt):
         if p_tr < pc and _inside(props, p_tr, q_tr, evp0):
             cut = True  # only the tension cutoff is violated
         else:
+            p, q, evp, pb, des, surf, st, xr, gr = _return(props, por, ev if por else p_tr, es_tr if por else q_tr,
+                                                           evp0, kk, gg)
             if por:
-                p, q, evp, pb, des, surf, st, xx, g_end = _return(props, True, ev, es_tr, evp0, kk, gg)
-            else:
-                p, q, evp, pb, des, surf, st, _, _ = _return(props, False, p_tr, q_tr, evp0, kk, gg)
+                xx = xr
+                g_end = gr
             if p < pc:
                 cut = True  # the shear/cap return ends beyond the cutoff: corner with the cutoff
             elif st != 0:
