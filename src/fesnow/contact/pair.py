@@ -90,7 +90,7 @@ class _PairBase(ForceTerm):
         self.ft = np.zeros((ns, 3))
         self.slip = np.zeros(ns)
         self.kfz = np.zeros(ns)  # penalty stiffness of the current contact episode
-        self.track = np.zeros(ns)  # tracked penetration across an exposed surface (kernels._tracked_gap)
+        self.track = np.zeros(ns)  # tracked sudden penetration d_r (kernels._tracked_gap)
         self.fs = np.zeros((2, ns, 3))
         self.fn = np.zeros(ns)
         self.gap = np.full(ns, 1e300)
