@@ -314,7 +314,7 @@ HEALTH_COLUMNS = ("stage", "status", "kind", "steps", "wall_s", "energy_error", 
                   "added_mass_kg", "added_axle_inertia_kgm2", "max_penetration_m", "max_penetration_ratio", "ke_ie_end",
                   "max_tracked_penetration_m", "eroded_mass_kg", "load_error", "V_omega_drift", "H_Fz_drift")
 
-#: a wheel stage's measuring window is unsettled beyond these (issue 11's steady-slip protocol): the mean
+#: a wheel stage's measuring window is unsettled beyond these (the steady-slip protocol, docs/tire_on_snow.md): the mean
 #: load against the set load, and the drift of V/omega over a torque-free window
 LOAD_ERROR_LIMIT = 0.02
 DRIFT_LIMIT = 0.01
