@@ -10,6 +10,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from fesnow.chunks import n_chunks
 from fesnow.elements import hex8_geometry as hexg
 from fesnow.elements import hex8_kernels as hk
 from fesnow.elements.hex8_kernels import OUT_WIDTH
@@ -24,11 +25,6 @@ def von_mises(s: np.ndarray) -> np.ndarray:
     """Mises stress of Voigt stresses (..., 6)."""
     return np.sqrt(0.5 * ((s[..., 0] - s[..., 1]) ** 2 + (s[..., 1] - s[..., 2]) ** 2
                           + (s[..., 2] - s[..., 0]) ** 2) + 3.0 * (s[..., 3] ** 2 + s[..., 4] ** 2 + s[..., 5] ** 2))
-
-
-def n_chunks(n: int) -> int:
-    """Fixed work split of a loop over n items: depends on n only, never on the thread count."""
-    return max(1, min(256, n))
 
 
 @dataclass

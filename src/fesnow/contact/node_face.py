@@ -5,6 +5,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
+from fesnow.chunks import chunk_range
+
 from .kernels import (MAXIT, NO_REJECT, O_DMAX, O_WORK, P_DEPTH, P_DTPREV, P_EDGES, P_MORTAR, P_SKIPPREV, P_TOL, _contact_node,
                       _node_winv, _open_node, _prev_work_node, _reset_row, _tracked_gap, offset_edge_gap, project_quad)
 
@@ -31,8 +33,7 @@ def node_face_contact(slaves, s_avec, nptr, nidx, fnorm, fkel, s_h, s_off, faces
     skip_prev = par[P_SKIPPREV] > 0.0
     edges = par[P_EDGES] > 0.0
     for c in prange(nch):
-        s0 = c * ns // nch
-        s1 = (c + 1) * ns // nch
+        s0, s1 = chunk_range(c, ns, nch)
         xq = xs[c]
         acc = out[c]
         _reset_row(acc)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
+from fesnow.chunks import chunk_range
 from fesnow.names import SHAPE_CYLINDER, SHAPE_PLANE
 
 from .kernels import (O_BFX, O_BFY, O_BFZ, O_BMX, O_BMY, O_BMZ, O_WORK, P_DEPTH, P_DTPREV, _contact_node,
@@ -65,8 +66,7 @@ def node_shape_contact(slaves, s_avec, nptr, nidx, fnorm, fkel, s_h, s_off, kind
     dtp = par[P_DTPREV]
     depth = par[P_DEPTH]
     for c in prange(nch):
-        s0 = c * ns // nch
-        s1 = (c + 1) * ns // nch
+        s0, s1 = chunk_range(c, ns, nch)
         acc = out[c]
         _reset_row(acc)
         for s in range(s0, s1):

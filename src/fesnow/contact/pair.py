@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from fesnow.explicit.protocol import ForceTerm
-from fesnow.model import n_chunks
+from fesnow.chunks import n_chunks
 
 from . import kernels as ck
 from . import node_face as nf

@@ -5,6 +5,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
+from fesnow.chunks import chunk_range
+
 
 @njit(cache=True)
 def build_candidates(slaves, faces, X, u, expand, cptr, cand, lateral=-1.0):
@@ -244,7 +246,8 @@ def max_displacement(nodes, u, u_ref, out):
     nch = out.shape[0]
     for c in prange(nch):
         m = 0.0
-        for k in range(c * nn // nch, (c + 1) * nn // nch):
+        k0, k1 = chunk_range(c, nn, nch)
+        for k in range(k0, k1):
             n = nodes[k]
             d = ((u[n, 0] - u_ref[k, 0]) ** 2 + (u[n, 1] - u_ref[k, 1]) ** 2 + (u[n, 2] - u_ref[k, 2]) ** 2)
             if d > m:

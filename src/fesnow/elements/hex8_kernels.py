@@ -31,6 +31,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
+from fesnow.chunks import chunk_range
 from fesnow.materials.dispatch import material_update
 
 from fesnow.linalg3 import det3, inv3
@@ -110,8 +111,7 @@ def hex8r_forces(conn, alive, u, v, G, gam, V0, law_id, props, store_F, F_old, F
     nch = out.shape[0]
     nh = h_old.shape[2] if store_F else 0
     for c in prange(nch):
-        e0 = c * ne // nch
-        e1 = (c + 1) * ne // nch
+        e0, e1 = chunk_range(c, ne, nch)
         F = scr[c, 0]
         F0 = scr[c, 1]
         ue = xs[c, 0]
@@ -327,8 +327,7 @@ def hex8f_forces(conn, alive, u, v, dNdX, dvol, V0, law_id, props, F_old, F_new,
     ne = conn.shape[0]
     nch = out.shape[0]
     for c in prange(nch):
-        e0 = c * ne // nch
-        e1 = (c + 1) * ne // nch
+        e0, e1 = chunk_range(c, ne, nch)
         Fd = scr[c, 0]
         Fi = scr[c, 1]
         Fb = scr[c, 2]
@@ -536,8 +535,7 @@ def hex8_corner_check(conn, alive, X, u, cmask, nb, out):
     ne = conn.shape[0]
     nch = out.shape[0]
     for c in prange(nch):
-        e0 = c * ne // nch
-        e1 = (c + 1) * ne // nch
+        e0, e1 = chunk_range(c, ne, nch)
         smin = 1e300
         emin = -1
         bad = -1

@@ -69,6 +69,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
+from fesnow.chunks import chunk_range
 from fesnow.elements.scatter import gather_add as gather_moments  # noqa: F401 (the moments use the same CSR gather)
 
 from fesnow.linalg3 import quat_to_matrix
@@ -480,8 +481,7 @@ def shell4_forces(conn, rconn, alive, X, u, v, omega, quat, B0, gam0, Xh0, N0, r
     G = sec[SEC_G]
     pstol = sec[SEC_PSTOL]  # (SEC_C0, SEC_NU, SEC_HGF: section constants for reports; the step uses om20)
     for c in prange(nch):
-        e0 = c * ne // nch
-        e1 = (c + 1) * ne // nch
+        e0, e1 = chunk_range(c, ne, nch)
         xa = loc[c, 0]
         xh = loc[c, 1]
         dh = loc[c, 2]

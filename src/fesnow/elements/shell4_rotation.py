@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from numba import njit, prange
 
+from fesnow.chunks import chunk_range
 from fesnow.linalg3 import quat_rotate
 
 # rotation-update output columns
@@ -24,8 +25,7 @@ def rotation_update(inertia, mom, omega, quat, bc_map, bc_vel, alpha, dt_prev, d
     cd1 = 1.0 - 0.5 * alpha * dta
     cd2 = 1.0 / (1.0 + 0.5 * alpha * dta)
     for c in prange(nch):
-        n0 = c * nr // nch
-        n1 = (c + 1) * nr // nch
+        n0, n1 = chunk_range(c, nr, nch)
         ke = 0.0
         dd = 0.0
         io = 0.0

@@ -15,6 +15,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
+from fesnow.chunks import chunk_range
 from fesnow.elements.scatter import fill_bc_velocity, gather_add  # noqa: F401 (the solver's nk.*)
 
 OUT_KE, OUT_WEXT_OLD, OUT_WEXT_NEW, OUT_DAMP, OUT_WINT_OLD, OUT_WINT_NEW = range(6)
@@ -36,8 +37,7 @@ def central_difference(m, u, v, fint, fext, bc_map, bc_vel, g, alpha, dt_prev, d
     cd1 = 1.0 - 0.5 * alpha * dta
     cd2 = 1.0 / (1.0 + 0.5 * alpha * dta)
     for c in prange(nch):
-        n0 = c * nn // nch
-        n1 = (c + 1) * nn // nch
+        n0, n1 = chunk_range(c, nn, nch)
         ke = 0.0
         wo = 0.0
         wn = 0.0

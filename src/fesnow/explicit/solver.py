@@ -19,7 +19,8 @@ from fesnow.explicit.drive import Drive
 from fesnow.explicit.protocol import Constraint, ForceTerm, Monitor
 from fesnow.explicit.profile import component_label
 from fesnow.io.checkpoint import CheckpointError
-from fesnow.model import Model, n_chunks
+from fesnow.chunks import n_chunks
+from fesnow.model import Model
 from fesnow.protocols import implements
 
 ENERGY_KEYS = ("E_kin", "E_int", "E_hg", "E_visc", "E_damp", "W_ext", "W_int")

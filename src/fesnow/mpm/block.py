@@ -15,7 +15,8 @@ import numpy as np
 
 from fesnow.elements.hex8_kernels import OUT_DBV, OUT_ERR_CODE, OUT_WIDTH
 from fesnow.materials.base import WORK_SIZE, Law
-from fesnow.model import n_chunks, von_mises
+from fesnow.chunks import n_chunks
+from fesnow.model import von_mises
 
 from . import kernels as mk
 from .seed import Grid

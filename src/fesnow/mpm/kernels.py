@@ -30,6 +30,8 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from fesnow.chunks import chunk_range
+
 from fesnow.elements.hex8_kernels import (ERR_INVERTED, ERR_MATERIAL, ERR_NAN, ERR_OUTSIDE, OUT_DBV, OUT_DT,
                                           OUT_ERR_CODE, OUT_ERR_ELEM, OUT_WORK)
 from fesnow.materials.dispatch import material_update
@@ -47,8 +49,7 @@ def weights(X, u, nodes, origin, h, dims, base, w, out):
     n = nodes.shape[0]
     nch = out.shape[0]
     for c in prange(nch):
-        p0 = c * n // nch
-        p1 = (c + 1) * n // nch
+        p0, p1 = chunk_range(c, n, nch)
         err = -1
         for p in range(p0, p1):
             k = nodes[p]
@@ -192,8 +193,7 @@ def particle_stress(X, u, v, nodes, alive, V0, law_id, props, origin, h, dims, b
     nz = dims[2]
     hmin = min(h[0], min(h[1], h[2]))
     for c in prange(nch):
-        p0 = c * n // nch
-        p1 = (c + 1) * n // nch
+        p0, p1 = chunk_range(c, n, nch)
         wk = work[c]
         dtmin = 1e300
         wsum = 0.0
@@ -324,8 +324,7 @@ def g2p(X, u, v, nodes, alive, mp, origin, h, dims, base, w, gv, ga, dt, beta, C
     nz = dims[2]
     rdt = beta / dt if dt > 0.0 else 0.0
     for c in prange(nch):
-        p0 = c * n // nch
-        p1 = (c + 1) * n // nch
+        p0, p1 = chunk_range(c, n, nch)
         wf = 0.0
         for p in range(p0, p1):
             k0 = nodes[p]
@@ -429,8 +428,7 @@ def g2p_external(X, u, v, nodes, alive, mp, fext, origin, h, dims, base, w, ga, 
     ny = dims[1]
     nz = dims[2]
     for c in prange(nch):
-        p0 = c * n // nch
-        p1 = (c + 1) * n // nch
+        p0, p1 = chunk_range(c, n, nch)
         wf = 0.0
         for p in range(p0, p1):
             if not alive[p]:
