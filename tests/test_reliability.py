@@ -297,11 +297,11 @@ def test_a_checkpoint_from_before_the_tracked_penetration_loads():
     """A checkpoint written before the contact pairs tracked the penetration across exposed surfaces has
     no ``track`` and one column less in ``last``: they start at zero, the rest is copied; any other
     missing array is an error naming it (negative control)."""
-    from fesnow.run.stages import _load_extra
+    from fesnow.io.checkpoint import copy_saved
     track = np.ones(4)
-    _load_extra("interactions/pair0_x/track", track, None)
+    copy_saved("interactions/pair0_x/track", track, None)
     last = np.ones(26)
-    _load_extra("interactions/pair0_x/last", last, np.arange(25.0))
+    copy_saved("interactions/pair0_x/last", last, np.arange(25.0))
     assert (track == 0).all() and (last[:25] == np.arange(25.0)).all() and last[25] == 0.0
     with pytest.raises(KeyError, match="pair0_x/ft"):
-        _load_extra("interactions/pair0_x/ft", np.ones(4), None)
+        copy_saved("interactions/pair0_x/ft", np.ones(4), None)

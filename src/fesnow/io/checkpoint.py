@@ -153,3 +153,18 @@ def load_checkpoint(
             d = d.setdefault(g, {})
         d[last] = out[k]
     return nested, meta
+
+
+def copy_saved(key: str, v: np.ndarray, saved: np.ndarray | None) -> None:
+    """Copy a checkpoint's array ``saved`` into ``v`` in place. A checkpoint written before the contact
+    pairs tracked sudden penetrations (contact.kernels._tracked_gap) lacks their ``track`` and has
+    fewer columns in ``last``: those start at zero."""
+    if saved is None:
+        if not key.endswith("/track"):
+            raise KeyError(f"checkpoint has no array {key!r}")
+        v[...] = 0.0
+    elif key.endswith("/last") and saved.shape[-1] < v.shape[-1]:
+        v[...] = 0.0
+        v[..., :saved.shape[-1]] = saved
+    else:
+        v[...] = saved

@@ -31,7 +31,7 @@ from fesnow.explicit.erosion import Erosion, ErosionRule
 from fesnow.explicit.profile import StepProfile, component_label
 from fesnow.explicit.solver import SolverError, Solver, StageNotConverged, State
 from fesnow.io.atomic import atomic_write_json, link_tree, sweep_stale
-from fesnow.io.checkpoint import load_checkpoint, save_checkpoint
+from fesnow.io.checkpoint import copy_saved, load_checkpoint, save_checkpoint
 from fesnow.io.fields import FieldWriter
 from fesnow.io.history import HistoryWriter
 from fesnow.meshing.snow_bed import geostatic_stress
@@ -68,21 +68,6 @@ def _studs(mesh: dict) -> str | None:
         return None
     v = mesh.get("studs")
     return {None: "retracted", True: "retracted", False: "none"}.get(v, v) if not isinstance(v, str) else v
-
-
-def _load_extra(key: str, v: np.ndarray, saved: np.ndarray | None) -> None:
-    """Copy a checkpoint's array in place; a checkpoint written before the contact pairs tracked the
-    penetration across exposed surfaces (session 11) lacks their ``track`` and has one column less in
-    ``last``: those start at zero."""
-    if saved is None:
-        if not key.endswith("/track"):
-            raise KeyError(f"checkpoint has no array {key!r}")
-        v[...] = 0.0
-    elif key.endswith("/last") and saved.shape[-1] < v.shape[-1]:
-        v[...] = 0.0
-        v[..., :saved.shape[-1]] = saved
-    else:
-        v[...] = saved
 
 
 class StageRunner:
@@ -149,7 +134,7 @@ class StageRunner:
         self.solver.state.load(arrays, meta["state"])
         self.interactions.update_surfaces(self.solver)  # eroded contact surfaces: sizes as saved
         for k, v in self._extras().items():
-            _load_extra(k, v, arrays.get(f"extra/{k}"))
+            copy_saved(k, v, arrays.get(f"extra/{k}"))
         if self.erosion and "erosion" in meta:
             self.erosion.load(meta["erosion"])
         self.interactions.restore(self.solver)
