@@ -647,6 +647,25 @@ def test_penetration_of_nodes_exposed_by_erosion_into_a_rigid_shape_is_tracked()
     assert t[4] == 0.0 and abs(t[5] - r[5]) < 1e-6 * r[5] and r[5] > 0.0
 
 
+def test_restored_candidate_lists_reach_the_contact_offset():
+    """After a checkpoint load the broad phase is rebuilt from the saved build positions; it must give
+    the list the run had, whose lateral reach includes the faces' contact offset (a shell's). A block
+    beside a base with a 10 mm offset on the base's faces: nodes up to 8.5 mm beyond the base's edge are
+    candidates (a margin of 2.5 mm alone would drop them), and the restored list is the same."""
+    model, sets = boxes([((0, 0, 0), (0.03, 0.03, 0.02), (3, 3, 2)),
+                         ((0.0305, 0.011, 0.017), (0.008, 0.008, 0.004), (2, 2, 1))])
+    pair = NodeFacePair("up_lo", block_surface(model, 1), block_surface(model, 0), options(0.0),
+                        slave_nodes=sets[1]["zmin"])
+    pair.f_off[:] = 0.01
+    u = np.zeros_like(model.X)
+    pair.rebuild(model.X, u)
+    cptr, cand = pair.cptr.copy(), pair.cand[:pair.cptr[-1]].copy()
+    pair.cptr[:] = 0
+    pair.restore(model.X, u)
+    assert cptr[-1] > 0 and (np.diff(cptr) > 0).all()  # every node of the block has candidates
+    assert (pair.cptr == cptr).all() and (pair.cand[:cptr[-1]] == cand).all()
+
+
 def test_general_contact_with_mesh_facets(tmp_path):
     """An Abaqus mesh with two hexahedral parts (a block resting on a slab) and an R3D4 road under the
     slab; general contact over the three with a per-pair friction override: the builder makes the

@@ -367,16 +367,20 @@ class NodeFacePair(_PairBase):
             + (float(np.abs(self.s_off).max()) if self.s_off.size else 0.0)
         return self.margin + off
 
-    def rebuild(self, X, u) -> None:
-        """Candidate lists (and area vectors, mortar weights) at the current configuration."""
+    def _candidates(self, X, u) -> None:
+        """Candidate lists and face flags at the configuration u (growing the list as needed)."""
         while True:
             n = cs.build_candidates(self.slaves, self.faces, X, u, self._expand(), self.cptr, self.cand, self._lateral())
             if n <= self.cand.size:
                 break
             self.cand = np.zeros(int(1.5 * n) + 16, np.int64)
+        cs.face_flags(self.faces, X, u, self.f_rigid, self.f_flag)
+
+    def rebuild(self, X, u) -> None:
+        """Candidate lists (and area vectors, mortar weights) at the current configuration."""
+        self._candidates(X, u)
         cs.snapshot(self.slaves, u, self.u_build_s)
         cs.snapshot(self.mnodes, u, self.u_build_m)
-        cs.face_flags(self.faces, X, u, self.f_rigid, self.f_flag)
         self.last[ck.O_DMAX] = 0.0
         self.refresh_area_vectors(X, u)
         if self.mortar:
@@ -439,13 +443,7 @@ class NodeFacePair(_PairBase):
             ub = np.zeros_like(u)
             ub[self.slaves] = self.u_build_s
             ub[self.mnodes] = self.u_build_m
-            while True:
-                n = cs.build_candidates(self.slaves, self.faces, X, ub, self._expand(), self.cptr, self.cand,
-                                        self.margin)
-                if n <= self.cand.size:
-                    break
-                self.cand = np.zeros(int(1.5 * n) + 16, np.int64)
-            cs.face_flags(self.faces, X, ub, self.f_rigid, self.f_flag)
+            self._candidates(X, ub)
 
 
 class NodeShapePair(_PairBase):
