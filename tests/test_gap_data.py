@@ -3,6 +3,7 @@ with its line number (nothing dropped), the [gap] condition mapping; `fesnow gap
 run read back; the pure metrics (area metric, regions)."""
 from __future__ import annotations
 
+import csv
 import json
 import os
 import subprocess
@@ -189,36 +190,49 @@ def test_real_data_files_read_and_channels_the_model_lacks_are_refused_before_an
 
 def test_export_of_a_tire_run_bins_the_slip_and_follows_the_studs(tmp_path):
     """A tire run directory (case.toml, run.json, traction.csv per stage; made here, no solver run): each
-    rolling stage's channels binned along the slip (0.1 wide), stage and health as extra columns, the
-    studs retracted until the stage that extends them; a stage that does not roll is not exported."""
+    sweep stage's channels binned along the slip (0.1 wide), a steady-slip stage one row per channel at its
+    measuring window's mean slip, the stage as a condition column and the health (energy_error) as a
+    column that is not a condition, the studs retracted until the stage that extends them; a stage that
+    does not roll is not exported."""
     from fesnow.gap.export import export_runs
     run = tmp_path / "tire"
     run.mkdir()
     (run / "case.toml").write_text(
         'schema_version = 1\n[mesh]\ngenerator = "tire"\n[wheel]\naxle = "axle"\n'
         '[[stage]]\nname = "load"\n[stage.wheel]\nmode = "load"\nvertical_load_N = 4000.0\n'
-        '[[stage]]\nname = "roll_retracted"\n[[stage]]\nname = "extend_studs"\n[[stage.extend]]\ngroup = "studs"\n'
-        '[[stage]]\nname = "roll_extended"\n')
+        '[[stage]]\nname = "roll_retracted"\n[stage.wheel]\nmode = "sweep"\n'
+        '[[stage]]\nname = "extend_studs"\n[[stage.extend]]\ngroup = "studs"\n'
+        '[[stage]]\nname = "roll_extended"\n[stage.wheel]\nmode = "sweep"\n'
+        '[[stage]]\nname = "steady"\n[stage.wheel]\nmode = "steady_slip"\n')
     stages = []
     cols = ["time_s", "slip", "V_mps", "Fx_Fz", "DP_Fz", "RR_Fz", "My_Nm", "sinkage_m", "contact_area_m2"]
-    for k, name in enumerate(["load", "roll_retracted", "extend_studs", "roll_extended"]):
+    for k, name in enumerate(["load", "roll_retracted", "extend_studs", "roll_extended", "steady"]):
         d = run / "stages" / name
         d.mkdir(parents=True)
         rolls = name.startswith("roll")
-        slip = np.linspace(-0.3, 0.3, 61)
-        rows = [[0.01 * i, float(s) if rolls else 0.0, 2.0 if rolls else 0.0, 0.5 * s + 0.1 * k, 0.4 * s, 0.05, 10 * s,
-                 0.02, 0.01] for i, s in enumerate(slip)]
+        slip = np.linspace(-0.3, 0.3, 61) if name != "steady" else 0.2 + 0.01 * np.linspace(-1.0, 1.0, 61)
+        rows = [[0.01 * i, float(s) if rolls or name == "steady" else 0.0, 2.0 if rolls else 0.0,
+                 0.5 * s + 0.1 * k, 0.4 * s, 0.05, 10 * s, 0.02, 0.01] for i, s in enumerate(slip)]
         (d / "traction.csv").write_text(",".join(cols) + "\n" + "\n".join(",".join(repr(float(v)) for v in r) for r in rows) + "\n")
-        stages.append({"name": name, "health": {"energy_error": 0.001 * (k + 1)}})
+        st = {"name": name, "health": {"energy_error": 0.001 * (k + 1)}}
+        if name == "steady":  # the measuring window: the last 21 samples (t = 0.4 ... 0.6 s)
+            st["wheel"] = {"measure_window_s": [0.4, 0.6]}
+        stages.append(st)
     (run / "run.json").write_text(json.dumps({"stages": stages}))
     out = tmp_path / "t.csv"
     n = export_runs([run], out)
     m = read_measured(out)
-    assert n == len(m) == 2 * 6 * 6  # 2 rolling stages x 6 channels x 6 slip bins
+    assert n == len(m) == 2 * 6 * 6 + 6  # 2 sweep stages x 6 channels x 6 slip bins + the steady point
     groups = m.condition_groups()
-    assert [(g["stage"], g["studs"], g["load_N"]) for g in groups] == [("roll_retracted", "retracted", 4000.0),
-                                                                        ("roll_extended", "extended", 4000.0)]
-    assert [g["energy_error"] for g in groups] == [0.002, 0.004]
+    assert [(g["stage"], g["studs"], g["load_N"]) for g in groups] == [
+        ("roll_retracted", "retracted", 4000.0), ("roll_extended", "extended", 4000.0), ("steady", "extended", 4000.0)]
+    assert all("energy_error" not in g for g in groups)
+    with open(out) as f:
+        assert {r["energy_error"] for r in csv.DictReader(f)} == {"0.002", "0.004", "0.005"}
+    st = [j for j, (c, g) in enumerate(zip(m.channel, m.group_index())) if c == "Fx_Fz" and g == 2]
+    sw = float(np.mean(0.2 + 0.01 * np.linspace(-1.0, 1.0, 61)[40:]))  # the window's samples only
+    assert len(st) == 1 and m.x[st[0]] == pytest.approx(sw)  # the window's mean slip, not a bin centre
+    assert m.value[st[0]] == pytest.approx(0.5 * sw + 0.4)
     i = [j for j, (c, g) in enumerate(zip(m.channel, m.group_index())) if c == "Fx_Fz" and g == 0]
     assert np.allclose(m.x[i], [-0.25, -0.15, -0.05, 0.05, 0.15, 0.25])
     assert np.allclose(m.value[i], 0.5 * m.x[i] + 0.1, atol=0.01)  # bin means of a linear curve

@@ -15,7 +15,7 @@ import pytest
 
 from fesnow.gap.diagnose import diagnose
 from fesnow.gap_bench.bench import TIER_EFFECTS
-from fesnow.gap_bench.generator import GEN_NUMERICS, run_generator
+from fesnow.gap_bench.generator import BLOCK, TIRE, run_generator
 
 ROOT = Path(__file__).parent.parent
 TINY = ROOT / "cases" / "gap_block_tiny.toml"
@@ -98,7 +98,9 @@ def test_friction_velocity_is_found_and_the_gap_closes(work):
 def test_generator_numerics_differ_from_the_model():
     from fesnow.sweep.resolve import read_base_case
     raw, _ = read_base_case(TINY)
-    assert GEN_NUMERICS["solver.safety_factor"] != raw.get("solver", {}).get("safety_factor", 0.9)
+    assert BLOCK["numerics"]["solver.safety_factor"] != raw.get("solver", {}).get("safety_factor", 0.9)
+    tire, _ = read_base_case(ROOT / "cases" / "gap_tire.toml")
+    assert TIRE["numerics"]["stage_defaults.dt_max_s"] != tire["stage_defaults"]["dt_max_s"]
 
 
 def test_ci_tier_of_the_bench(work):
@@ -135,7 +137,7 @@ def test_decoys_mis_set_friction_is_recalibration_and_an_axis_shift_is_measureme
     assert res["shrinkage"]["fraction_closed"] > 0.5
     shifted = work / "shifted.csv"
     none = work / "none.csv" if (work / "none.csv").is_file() else _data(work, "none", {})
-    shifted.write_text(_artefacts(none.read_text(), {"axis_shift_m": 1.2e-3, "force_gain": 1.15}))
+    shifted.write_text(_artefacts(none.read_text(), {"axis_shift": 1.2e-3, "force_gain": 1.15}, BLOCK))
     res = diagnose(shifted, TINY, work / "d_shift", effects=EFFECTS, cache_root=work / "model", progress=False)
     assert res["verdict"] == "measurement", res["ranking"][:3]
     assert res["fitted"]["measurement"]["axis_shift"] == pytest.approx(1.2e-3, abs=0.3e-3)

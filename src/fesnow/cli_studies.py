@@ -59,17 +59,22 @@ def add_study_commands(sub) -> None:
     gp.add_argument("--noise-frac", type=float, default=0.0, help="export: Gaussian noise, fraction of the "
                                                                   "channel's mean magnitude (also its sigma)")
     gp.add_argument("--seed", type=int, default=0, help="export: noise seed; diagnosis: interval draws")
+    gp.add_argument("--workers", type=int, default=1, help="diagnosis: model runs side by side, one process "
+                                                           "each (default 1)")
     gp.add_argument("--quiet", action="store_true", help="no progress bar")
     gp.set_defaults(func=cmd_gap)
 
     gb = sub.add_parser("gap-bench", help="blind benchmark of fesnow gap on generated data (docs/gap.md)",
                         description="Generate measured data with hidden effects, decoys, noise and open-set "
                                     "causes (fesnow.gap_bench), diagnose each case blind with fesnow gap, score.")
-    gb.add_argument("--tier", choices=["dev", "validation", "ci"], default="dev")
+    gb.add_argument("--tier", choices=["dev", "validation", "ci", "tire"], default="dev",
+                    help="dev/validation/ci: the tread-block model; tire: the tire model (cases/gap_tire.toml)")
     gb.add_argument("--cases", type=int, default=30)
     gb.add_argument("--seed", type=int, default=0)
     gb.add_argument("--out", required=True)
-    gb.add_argument("--model", default=None, help="model case (default cases/gap_tread_block.toml)")
+    gb.add_argument("--model", default=None, help="model case (default cases/gap_tread_block.toml; tier tire: "
+                                                  "cases/gap_tire.toml)")
+    gb.add_argument("--workers", type=int, default=1, help="solver runs side by side, one process each")
     gb.add_argument("--cache", default=None, help="signature cache folder")
     gb.add_argument("--quiet", action="store_true")
     gb.set_defaults(func=cmd_gap_bench)
@@ -93,7 +98,7 @@ def cmd_gap(args) -> int:
         from fesnow.gap.diagnose import diagnose
         eff = "all" if args.effects == "all" else [e.strip() for e in args.effects.split(",") if e.strip()]
         res = diagnose(args.measured, args.model, args.out, effects=eff, budget=args.budget, cache_root=args.cache,
-                       progress=not args.quiet, seed=args.seed)
+                       progress=not args.quiet, seed=args.seed, workers=args.workers)
     except GapDataError as e:
         print(f"fesnow gap: {e}", file=sys.stderr)
         return EXIT_BAD_INPUT
@@ -105,7 +110,7 @@ def cmd_gap(args) -> int:
 def cmd_gap_bench(args) -> int:
     from fesnow.gap_bench.bench import run_bench
     scores = run_bench(args.tier, args.cases, args.seed, args.out, model=args.model, cache_root=args.cache,
-                       progress=not args.quiet)
+                       progress=not args.quiet, workers=args.workers)
     print(json.dumps(scores["summary"]))
     return 0
 

@@ -321,6 +321,9 @@ ENVIRONMENT = Table({
 }, default={})
 
 def _gap_range(t, path):
+    if (t.get("key") is None) == (not t.get("keys")):
+        raise CaseError(f"{path}: give either key (one dotted case key) or keys (several set to the same value), "
+                        f"got key = {t.get('key')!r}, keys = {t.get('keys')!r}")
     if not t["lo"] <= t["nominal"] <= t["hi"]:
         raise CaseError(f"{path}: needs lo <= nominal <= hi, got lo = {t['lo']!r}, nominal = {t['nominal']!r}, "
                         f"hi = {t['hi']!r}")
@@ -333,7 +336,9 @@ GAP_CONDITION = Table({
     "offset": Scalar(F, default=0.0),
 })
 GAP_PARAM = Table({
-    "key": Scalar(S, doc="dotted case key of a model parameter that recalibration may move"),
+    "key": Scalar(S, default=None, doc="dotted case key of a model parameter that recalibration may move"),
+    "keys": ListOf(Scalar(S), default=[], doc="or several dotted keys that take the same value (e.g. mu of "
+                   "several contact pairs)"),
     "nominal": Scalar(F), "lo": Scalar(F), "hi": Scalar(F),
 }, check=lambda t, path: _gap_range(t, path))
 GAP = Table({

@@ -7,8 +7,9 @@ numerical column the refinement runs' difference, measurement columns a slip-axi
 and an offset, and ``unexplained`` a free discrepancy per channel x region cell (Kennedy & O'Hagan 2001).
 Every candidate but ``none`` includes the recalibration columns (strengths fitted together with the
 parameters; Brynjarsdottir & O'Hagan 2014 on the confounding this avoids). Bounded weighted least
-squares (scipy.optimize.lsq_linear); evidence by BIC = chi^2 + k ln n (Schwarz 1978) turned into
-probabilities exp(-BIC/2) normalized (scipy.special.softmax); near-collinear signatures (|cos| of the
+squares (scipy.optimize.lsq_linear); evidence by BIC = chi^2/c + k ln n (Schwarz 1978; c the
+overdispersion, :func:`dispersion`) turned into probabilities exp(-BIC/2) normalized
+(scipy.special.softmax); near-collinear signatures (|cos| of the
 weighted columns, after projecting out recalibration, above :data:`COLLINEAR`) are indistinguishable.
 """
 from __future__ import annotations
@@ -126,13 +127,26 @@ def fit(c: Candidate, r: np.ndarray, w: np.ndarray) -> Fit:
     return Fit(c.name, th, cov, chi2, A.shape[1], n, list(c.params))
 
 
+def dispersion(fits: list[Fit], general: str = "unexplained") -> float:
+    """Overdispersion c = chi^2 / (n - k) of the most general candidate (at least 1): the residual scatter
+    that no candidate explains, in units of the stated uncertainties (Burnham & Anderson 2002, §6.2)."""
+    g = next((f for f in fits if f.name == general), None)
+    if g is None or g.n <= g.k:
+        return 1.0
+    return max(1.0, g.chi2 / (g.n - g.k))
+
+
 def rank(fits: list[Fit]) -> list[dict]:
-    """[{candidate, probability, bic, chi2, k, p_value}] best first; probabilities from exp(-BIC/2)."""
-    b = np.array([f.bic for f in fits])
+    """[{candidate, probability, bic, chi2, k, p_value, dispersion}] best first: the quasi-likelihood BIC
+    chi^2/c + k ln n with c the overdispersion (:func:`dispersion`; c = 1 is the BIC), probabilities
+    exp(-BIC/2) normalized. Without the correction, a scatter the uncertainties understate lets every
+    extra parameter buy a chi^2 drop worth more than its k ln n."""
+    c = dispersion(fits)
+    b = np.array([f.chi2 / c + f.k * np.log(f.n) for f in fits])
     p = special.softmax(-0.5 * b)
     order = np.argsort(-p, kind="stable")
     return [{"candidate": fits[i].name, "probability": float(p[i]), "bic": float(b[i]), "chi2": fits[i].chi2,
-             "k": fits[i].k, "p_value": fits[i].p_value} for i in order]
+             "k": fits[i].k, "p_value": fits[i].p_value, "dispersion": c} for i in order]
 
 
 def _project_out(v: np.ndarray, B: np.ndarray) -> np.ndarray:

@@ -1,7 +1,8 @@
 """The measured-data CSV format of `fesnow gap` (docs/gap.md, "Measured data"): read, check, write.
 
 One row is one measured value: ``channel, x_name, x, value, sigma`` and the condition columns
-(:data:`CONDITIONS`); further columns are extra conditions. ``sigma`` is one standard deviation; rows
+(:data:`CONDITIONS`); further columns are extra conditions (a tire row's ``stage``), except the
+descriptive :data:`META` columns. ``sigma`` is one standard deviation; rows
 with a ``replicate`` column and otherwise equal keys are replicates, averaged here (their scatter gives
 the sigma of the mean where ``sigma`` is empty). Every bad row is reported with its line number in one
 :class:`GapDataError`; nothing is dropped silently.
@@ -39,6 +40,8 @@ CONDITIONS = ("load_N", "inflation_pa", "speed_mps", "temperature_c", "snow_dens
               "studs")
 STUDS = ("none", "retracted", "extended")
 REPLICATE = "replicate"
+#: extra columns that describe a row without being a condition (an exported run's health)
+META = ("energy_error",)
 
 
 class GapDataError(CaseError):
@@ -125,7 +128,7 @@ def parse_measured(text: str, path: str = "<measured>", mapped: set[str] | None 
     if dup:
         raise GapDataError(f"{path}:1: column(s) {dup} appear more than once")
     col = {h: i for i, h in enumerate(header)}
-    extra = [h for h in header if h not in BASE_COLUMNS and h not in CONDITIONS and h != REPLICATE]
+    extra = [h for h in header if h not in BASE_COLUMNS and h not in CONDITIONS and h != REPLICATE and h not in META]
     cond_cols = [h for h in header if h in CONDITIONS] + extra
     acc: dict[tuple, dict] = {}
     order: list[tuple] = []

@@ -15,35 +15,41 @@ from fesnow.io.atomic import atomic_write_json
 from . import attribution as at
 from . import plan as pl
 from .data import read_measured
-from .metrics import gap_size, region_table
-from .model import Runner, bin_means, block_curves, condition_keys, read_model
+from .metrics import cell_rms, gap_size, region_table
+from .model import Runner, bin_means, condition_keys, read_model, run_curves
 from .regions import condition_label, regions
+from .tire import check_rows as check_tire_rows
+from .tire import is_tire_model
 
 #: the top candidate's fit must leave a residual consistent with the uncertainties (chi^2 p-value) or
 #: the verdict is ``unexplained`` (tuned on the dev tier only, docs/gap.md)
 P_UNEXPLAINED = 1e-6
 
 
-def _predict(run_dir, meas, rows: np.ndarray) -> np.ndarray:
-    """The model's values at the measured points ``rows`` (bin means of its curves at their x)."""
-    curves = block_curves(run_dir)
+def _predict(run_dir, raw, meas, rows: np.ndarray) -> np.ndarray:
+    """The model's values at the measured points ``rows`` (bin means of its curves at their x; a tire
+    row's curve is that of its ``stage``, :mod:`fesnow.gap.tire`)."""
     out = np.full(len(rows), np.nan)
     chans = np.array(meas.channel)[rows]
+    stages = np.array([str(meas.conditions[i].get("stage")) for i in rows])
     xs = meas.x[rows]
-    for ch in dict.fromkeys(chans):
-        if ch not in curves:
-            raise CaseError(f"{meas.path}: channel {str(ch)!r} is not an output of this model (outputs: {sorted(curves)})")
-        sel = chans == ch
-        cx, cy = curves[ch]
-        out[sel] = bin_means(cx, cy, xs[sel])
+    for st in dict.fromkeys(stages):
+        curves = run_curves(run_dir, raw, None if st == "None" else st)
+        for ch in dict.fromkeys(chans[stages == st]):
+            if ch not in curves:
+                raise CaseError(f"{meas.path}: channel {str(ch)!r} is not an output of this model "
+                                f"(outputs: {sorted(curves)})")
+            sel = (chans == ch) & (stages == st)
+            cx, cy = curves[ch]
+            out[sel] = bin_means(cx, cy, xs[sel])
     return out
 
 
-def _model_values(dirs: list[Path], meas, group: np.ndarray) -> np.ndarray:
+def _model_values(dirs: list[Path], raw, meas, group: np.ndarray) -> np.ndarray:
     m = np.full(len(meas), np.nan)
     for g, d in enumerate(dirs):
         rows = np.where(group == g)[0]
-        m[rows] = _predict(d, meas, rows)
+        m[rows] = _predict(d, raw, meas, rows)
     if np.isnan(m).any():
         i = int(np.where(np.isnan(m))[0][0])
         raise CaseError(f"{meas.path}:{meas.lines[i][0]}: x = {float(meas.x[i])!r} lies outside the model's "
@@ -52,12 +58,15 @@ def _model_values(dirs: list[Path], meas, group: np.ndarray) -> np.ndarray:
 
 
 def _check_outputs(raw: dict, meas, model) -> None:
-    """Before any run: the model must be a tread-block drag (the only model the diagnosis predicts yet)
-    and every measured channel and axis one of its block.csv columns."""
+    """Before any run: the model is a tire (wheel) case or a tread-block drag, and every measured channel
+    and axis is one of its outputs (traction.csv against the slip; block.csv against the displacement)."""
+    if is_tire_model(raw):
+        check_tire_rows(raw, meas, model)
+        return
     from fesnow.postproc_block import COLUMNS
-    if "drag" not in {s.get("name") for s in raw.get("stage", [])} or raw.get("wheel"):
-        raise CaseError(f"--model {model}: the diagnosis predicts tread-block drag runs (a 'drag' stage, "
-                        "block.csv) only; a tire diagnosis is not built yet (docs/gap.md)")
+    if "drag" not in {s.get("name") for s in raw.get("stage", [])}:
+        raise CaseError(f"--model {model}: the diagnosis predicts tire runs (a [wheel] table, traction.csv) and "
+                        "tread-block drag runs (a 'drag' stage, block.csv); this case is neither (docs/gap.md)")
     outs = set(COLUMNS) - {"time_s", "displacement_m"}
     for i, (c, xn) in enumerate(zip(meas.channel, meas.x_name)):
         if c not in outs or xn != "displacement_m":
@@ -83,7 +92,7 @@ class _Progress:
 
 
 def diagnose(measured, model, out, effects="all", budget: int = 50, cache_root=None, progress: bool = True,
-             seed: int = 0) -> dict:
+             seed: int = 0, workers: int = 1) -> dict:
     """Diagnose the gap between ``measured`` (CSV path) and ``model`` (case path); returns gap.json's dict."""
     t0 = time.perf_counter()
     out = Path(out)
@@ -97,7 +106,7 @@ def diagnose(measured, model, out, effects="all", budget: int = 50, cache_root=N
     eff, not_app = pl.applicable_effects(raw, model, effects)
     pts = pl.points(ckeys, raw, spec, eff)
     held_group = len(groups) - 1 if len(groups) >= 2 else None
-    runner = Runner(model, raw, budget, cache_root)
+    runner = Runner(model, raw, budget, cache_root, workers=workers)
     planned = runner.pending([q for v in pts.values() for q in v]) + (1 if held_group is not None else len(groups))
     if planned > budget:
         raise CaseError(f"--budget {budget}: this diagnosis needs {planned} solver runs ({len(groups)} conditions x "
@@ -129,8 +138,8 @@ def _diagnose(meas, raw, spec, model, eff, not_app, pts, groups, labels, group, 
         dirs[lab] = got[i:i + len(v)]
         i += len(v)
     bar.step("numerical screen", 0)
-    m0 = _model_values(dirs["base"], meas, group)
-    nums = {lab[4:]: _model_values(d, meas, group) - m0 for lab, d in dirs.items() if lab.startswith("num:")}
+    m0 = _model_values(dirs["base"], raw, meas, group)
+    nums = {lab[4:]: _model_values(d, raw, meas, group) - m0 for lab, d in dirs.items() if lab.startswith("num:")}
     u_num = np.sqrt(sum(d ** 2 for d in nums.values())) if nums else np.zeros(len(meas))
     y, sigma = meas.value, meas.sigma
     ch = np.array(meas.channel)
@@ -142,8 +151,8 @@ def _diagnose(meas, raw, spec, model, eff, not_app, pts, groups, labels, group, 
     bar.step("signatures: recalibration", 0)
     recal_cols, recal_q, recal_names, lo, hi = [], [], [], [], []
     for name, p in pl.active_recal(spec).items():
-        a, b = pl.quadratic(_model_values(dirs[f"recal-:{name}"], meas, group), m0,
-                            _model_values(dirs[f"recal:{name}"], meas, group), pl.recal_step(p))
+        a, b = pl.quadratic(_model_values(dirs[f"recal-:{name}"], raw, meas, group), m0,
+                            _model_values(dirs[f"recal:{name}"], raw, meas, group), pl.recal_step(p))
         recal_cols.append(a)
         recal_q.append(b)
         recal_names.append(name)
@@ -158,10 +167,13 @@ def _diagnose(meas, raw, spec, model, eff, not_app, pts, groups, labels, group, 
     ecols = {}
     for name, s in eff.items():
         d = dirs[f"effect:{name}"]
-        ecols[name] = _model_values(d, meas, group) - m0
+        ecols[name] = _model_values(d, raw, meas, group) - m0
 
     bar.step("which", 0)
-    w = 1.0 / np.sqrt(sigma ** 2 + u_num ** 2 + 1e-30)
+    # a refinement's difference at one point is one draw of a numerical error that is correlated along
+    # the curve: a point is weighted by at least its cell's RMS difference, not by its own draw alone
+    u_fit = np.maximum(u_num, cell_rms(u_num, ch, reg, group))
+    w = 1.0 / np.sqrt(sigma ** 2 + u_fit ** 2 + 1e-30)
     r = y - m0
     cal = np.ones(len(meas), bool) if held_group is None else group != held_group
     if held_group is None:  # one condition: every other point of each channel is held out
@@ -181,7 +193,8 @@ def _diagnose(meas, raw, spec, model, eff, not_app, pts, groups, labels, group, 
         N = np.column_stack(list(nums.values()))
         cands.append(at.Candidate("numerical", np.column_stack([R, N]), np.r_[lo, [-5.0] * N.shape[1]],
                                   np.r_[hi, [5.0] * N.shape[1]], recal_names + [f"numerical.{k}" for k in nums], Q))
-    fshift = pl.shifted_model([block_curves(d) for d in dirs["base"]], ch, meas.x, group, m0)
+    fshift = pl.shifted_model([run_curves(d, raw, groups[g].get("stage")) for g, d in enumerate(dirs["base"])],
+                              ch, meas.x, group, m0)
     kR = R.shape[1]
     span = float(np.ptp(meas.x)) if len(meas) > 1 else 1.0
     cands.append(at.Candidate("measurement", np.column_stack([R, np.zeros((len(meas), 3))]),
@@ -198,12 +211,9 @@ def _diagnose(meas, raw, spec, model, eff, not_app, pts, groups, labels, group, 
         fits[c.name] = at.fit(c.subset(cal), r[cal], w[cal])
     ranking = at.rank(list(fits.values()))
     top = ranking[0]["candidate"]
-    if not significant:
-        verdict = "none"
-    elif top == "none":
-        verdict = ranking[1]["candidate"]  # a significant gap is not "none": the best explanation of it
-    else:
-        verdict = top
+    # none: no significant cell, or no candidate worth its parameters against the scatter left (a
+    # significant cell that nothing explains better than noise is the numerics the screen underrated)
+    verdict = top if significant else "none"
     if verdict not in ("none", "unexplained") and fits[verdict].p_value < P_UNEXPLAINED:
         verdict = "unexplained"
     indist = at.indistinguishable({**ecols, **{f"numerical.{k}": v for k, v in nums.items()}}, R, w)
@@ -251,7 +261,7 @@ def _diagnose(meas, raw, spec, model, eff, not_app, pts, groups, labels, group, 
             m1 = m0.copy()
             for g, dd in zip(hg, d):
                 rr = np.where(group == g)[0]
-                m1[rr] = _predict(dd, meas, rr)
+                m1[rr] = _predict(dd, raw, meas, rr)
             real = gap_size(y, m1, ch, scale, held)
             shrink.update(realized=real, fraction_closed=(before - real) / before if before > 0 else None)
             curves["rerun"] = m1.tolist()
@@ -272,7 +282,10 @@ def _rerun_keys(verdict: str, fitted: dict, spec, eff: dict, raw) -> dict | None
     """Case keys of the re-run with the top candidate at its fitted values (None: nothing to re-run)."""
     if verdict in ("none", "measurement", "unexplained", "numerical"):
         return None
-    keys = {spec.recalibrate[p]["key"]: float(fitted[p]) for p in pl.active_recal(spec) if p in fitted}
+    keys = {}
+    for name, p in pl.active_recal(spec).items():
+        if name in fitted:
+            keys.update(pl.param_keys(p, fitted[name]))
     if verdict in eff:
         s = float(fitted[f"{verdict}.strength"])
         if s > 0 and not math.isclose(s, 0.0):

@@ -1,13 +1,13 @@
 """``fesnow gap export``: fesnow runs written in the measured-data format (docs/gap.md), so that a
 simulated run can serve as a measurement. Tread-block runs: ``block.csv`` of the drag stage, binned along
-the displacement; tire runs: each rolling stage's ``traction.csv`` binned along the slip, with the stage
-name (extra column ``stage``) and its health (energy-balance error) in the extra column ``energy_error``;
+the displacement; tire runs: each rolling stage's ``traction.csv`` binned along the slip (a steady-slip
+stage: its measuring window's mean), with the stage name (extra column ``stage``) and its health
+(energy-balance error, the extra column ``energy_error``, which is not a condition);
 the studs count as ``extended`` from the first stage with a ``[[stage.extend]]`` table on.
 Optional Gaussian noise (``noise_frac`` of each channel's mean magnitude, also written as sigma).
 """
 from __future__ import annotations
 
-import csv
 import json
 import math
 from pathlib import Path
@@ -18,11 +18,11 @@ from fesnow.errors import CaseError
 
 from .data import CONDITIONS, write_measured
 from .model import bin_means, block_curves
+from .tire import CHANNELS as TIRE_CHANNELS
+from .tire import rolling_stages, stage_samples
 
 #: tread-block channels exported (columns of block.csv)
 BLOCK_CHANNELS = ("mu_apparent", "sinkage_m", "contact_area_m2")
-#: tire channels exported (columns of traction.csv)
-TIRE_CHANNELS = ("Fx_Fz", "DP_Fz", "RR_Fz", "My_Nm", "sinkage_m", "contact_area_m2")
 SIGMA_FLOOR = 1e-3  # of the channel's mean magnitude, when no noise is asked for
 
 
@@ -96,31 +96,36 @@ def block_rows(run: Path, bins: int = 8) -> list[dict]:
 
 
 def tire_rows(run: Path, slip_bin: float = 0.1) -> list[dict]:
-    """One row per channel and slip bin of each rolling stage's traction.csv (with stage and health)."""
+    """One row per channel and slip bin of each rolling stage's traction.csv, with the stage and its
+    health; a steady-slip stage is one row per channel at its window's mean slip."""
     info = json.loads((run / "run.json").read_text())
-    cond = run_conditions(_case(run))
-    rows = []
     raw = _case(run)
+    cond = run_conditions(raw)
+    rolling = rolling_stages(raw)
     extends_at = {s.get("name") for s in raw.get("stage", []) if s.get("extend")}  # [[stage.extend]]: studs out
     studs = cond.get("studs")
+    rows = []
     for st in info.get("stages", []):
         if st["name"] in extends_at and studs == "retracted":
             studs = "extended"
-        p = run / "stages" / st["name"] / "traction.csv"
-        if not p.is_file():
+        studs = (st.get("wheel") or {}).get("studs", studs)  # the stage's own record, where it has one
+        if st["name"] not in rolling or not (run / "stages" / st["name"] / "traction.csv").is_file():
             continue
-        with open(p) as f:
-            rr = list(csv.DictReader(f))
-        slip = np.array([float(r["slip"]) for r in rr])
-        v = np.array([float(r["V_mps"]) for r in rr])
-        if len(rr) < 2 or np.nanmax(np.abs(v)) <= 0:
-            continue  # not a rolling stage
+        t = stage_samples(run, st["name"])
+        slip = t["slip"]
         fin = np.isfinite(slip)
-        lo, hi = np.floor(np.nanmin(slip[fin]) / slip_bin), np.ceil(np.nanmax(slip[fin]) / slip_bin)
-        centres = (np.arange(lo, hi) + 0.5) * slip_bin
+        if fin.sum() < 2:
+            continue
+        if rolling[st["name"]] == "steady_slip":
+            centres = np.array([float(np.mean(slip[fin]))])
+        else:
+            lo, hi = np.floor(np.min(slip[fin]) / slip_bin), np.ceil(np.max(slip[fin]) / slip_bin)
+            centres = (np.arange(lo, hi) + 0.5) * slip_bin
         err = (st.get("health") or {}).get("energy_error")
         for ch in TIRE_CHANNELS:
-            y = np.array([float(r[ch]) for r in rr])
+            if ch not in t:
+                continue
+            y = t[ch]
             ok = fin & np.isfinite(y)
             if not ok.any():
                 continue

@@ -18,7 +18,7 @@ from fesnow.errors import CaseError
 @dataclass
 class GapSpec:
     """The case's ``[gap]`` table: condition -> (keys, scale, offset); fixed conditions; parameters that
-    recalibration may move (name -> key, nominal, lo, hi)."""
+    recalibration may move (name -> keys, nominal, lo, hi)."""
 
     conditions: dict
     fixed: dict
@@ -44,7 +44,9 @@ def read_model(case_path) -> tuple[dict, GapSpec]:
                         "(docs/gap.md)")
     conds = {k: {"keys": list(v["keys"]), "scale": float(v.get("scale", 1.0)), "offset": float(v.get("offset", 0.0))}
              for k, v in (g.get("conditions") or {}).items()}
-    return raw, GapSpec(conds, dict(g.get("fixed") or {}), dict(g.get("recalibrate") or {}))
+    recal = {k: {"keys": list(v.get("keys") or [v["key"]]), "nominal": float(v["nominal"]), "lo": float(v["lo"]),
+                 "hi": float(v["hi"])} for k, v in (g.get("recalibrate") or {}).items()}
+    return raw, GapSpec(conds, dict(g.get("fixed") or {}), recal)
 
 
 def condition_keys(spec: GapSpec, cond: dict) -> dict:
@@ -128,6 +130,13 @@ def block_curves(run_dir) -> dict:
     cols = {c: np.array([float(r[i]) for r in rows[1:]]) for i, c in enumerate(rows[0])}
     x = cols["displacement_m"]
     return {c: (x, v) for c, v in cols.items() if c not in ("time_s", "displacement_m")}
+
+
+def run_curves(run_dir, raw: dict, stage: str | None = None) -> dict:
+    """channel -> (x, values) of a model run: a tire run's traction curves against the slip (of ``stage``,
+    or its default curve; :func:`fesnow.gap.tire.tire_curves`), else a tread-block run's drag curves."""
+    from .tire import is_tire_model, tire_curves
+    return tire_curves(run_dir, raw, stage) if is_tire_model(raw) else block_curves(run_dir)
 
 
 def bin_means(x: np.ndarray, y: np.ndarray, centres: np.ndarray) -> np.ndarray:

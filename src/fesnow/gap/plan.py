@@ -51,11 +51,16 @@ def points(cond_keys: list[dict], raw: dict, spec, effects: dict) -> dict[str, l
     for name, keys in spec_numerics(raw).items():
         out[f"num:{name}"] = [{**k, **keys} for k in cond_keys]
     for name, p in active_recal(spec).items():  # central differences: the response and its curvature
-        out[f"recal:{name}"] = [{**k, p["key"]: p["nominal"] + recal_step(p)} for k in cond_keys]
-        out[f"recal-:{name}"] = [{**k, p["key"]: p["nominal"] - recal_step(p)} for k in cond_keys]
+        out[f"recal:{name}"] = [{**k, **param_keys(p, p["nominal"] + recal_step(p))} for k in cond_keys]
+        out[f"recal-:{name}"] = [{**k, **param_keys(p, p["nominal"] - recal_step(p))} for k in cond_keys]
     for name, s in effects.items():
         out[f"effect:{name}"] = [{**k, effect_key(raw, name): s} for k in cond_keys]
     return out
+
+
+def param_keys(p: dict, value: float) -> dict:
+    """The case keys that set one calibration parameter to ``value``."""
+    return {k: float(value) for k in p["keys"]}
 
 
 def active_recal(spec) -> dict:
