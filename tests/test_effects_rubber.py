@@ -113,12 +113,56 @@ def test_bad_tables_are_refused_with_the_key_named(table, match):
         apply_effects(_raw({"rubber_viscoelasticity": table}))
 
 
-def test_shell_parts_are_refused_with_the_part_named():
+def test_shell_parts_take_the_series():
+    """A shell part of a targeted material gets the Prony twin like a solid one (its thickness points keep
+    the history); materials = [...] still limits the effect to the named ones."""
     parts = [{"name": "carcass", "material": "side", "formulation": "S4R", "section": {"thickness_m": 0.01}}]
-    with pytest.raises(CaseError, match=r"part\[0\] \('carcass'\) is a shell part"):
-        apply_effects(_raw({"rubber_viscoelasticity": {"g": 0.3}}, parts=parts))
+    out, _ = apply_effects(_raw({"rubber_viscoelasticity": {"g": 0.3}}, parts=parts))
+    assert out["materials"]["side"]["law"] == "neo_hookean_prony" and out["materials"]["side"]["prony_g"] == 0.3
     out, _ = apply_effects(_raw({"rubber_viscoelasticity": {"g": 0.3, "materials": ["tread"]}}, parts=parts))
     assert out["materials"]["side"]["law"] == "neo_hookean"
+
+
+def _shell_shear(law, params, gam0=0.01, T=2e-3, dt=1e-4, t_end=0.04):
+    """N12 (N/m) of one square S4R element (20 mm, 5 mm thick, 3 points) under in-plane simple shear
+    u_x = gamma(t) y, gamma ramped linearly to gam0 over T and then held; the kernel driven directly."""
+    from shell_support import shell_model
+
+    from fesnow.explicit.solver import Solver
+    X = [[0.0, 0.0, 0.0], [0.02, 0.0, 0.0], [0.02, 0.02, 0.0], [0.0, 0.02, 0.0]]
+    model, blk = shell_model(X, [[0, 1, 2, 3]], law=law, params=params, thickness=0.005, points=3)
+    st = Solver(model).state
+    bs = st.blocks[0]
+    t, n12, buf = [], [], 0
+    for n in range(1, int(round(t_end / dt)) + 1):
+        st.u[:, 0] = gam0 * min(n * dt / T, 1.0) * model.X[:, 1]
+        blk.compute(bs, model.X, st.u, st.v, buf, dt, 0.0, 0.0)
+        buf = 1 - buf
+        t.append(n * dt)
+        n12.append(bs["res"][0, 2])
+    return np.array(t), np.array(n12)
+
+
+def test_a_sheared_shell_relaxes_as_the_series():
+    """In-plane simple shear of a side-wall rubber shell (Mooney-Rivlin, h = 5 mm), a 2 ms ramp to 1 % and
+    held: with the series (g 0.3, tau 10 ms) N12(t) follows the ramp response of G(t) = G0 (1 - g (1 -
+    exp(-t/tau))), N12 = G0 gam0 h [(1 - g) + g (tau/T)(exp(-(t - T)/tau) - exp(-t/tau))] for t >= T,
+    within 0.5 % of G0 gam0 h; negative control: the elastic law holds N12 = G0 gam0 h (0.1 %) and so
+    misses the relaxation by far more than that."""
+    side = {"preset": "side_wall"}
+    h, gam0, T = 0.005, 0.01, 2e-3
+    G0 = 2.0 * (23_720.0 + 297_650.0)  # thesis Table 3.2, side wall: 2 (C10 + C01)
+    t, n_el = _shell_shear("mooney_rivlin", side)
+    t, n_ve = _shell_shear("mooney_rivlin_prony", {**side, "prony_g": G_, "prony_tau_s": TAU})
+    held = t >= T - 1e-12
+    ref = G0 * gam0 * h * ((1 - G_) + G_ * (TAU / T) * (np.exp(-(t - T) / TAU) - np.exp(-t / TAU)))
+    scale = G0 * gam0 * h
+    assert np.abs(n_el[held] / scale - 1.0).max() < 1e-3, "elastic shell: N12 = G0 gamma h"
+    err = np.abs(n_ve[held] - ref[held]).max() / scale
+    assert err < 5e-3, f"viscoelastic shell against the ramp response of G(t): {err:.2e} of G0 gamma h"
+    assert n_ve[-1] / scale == pytest.approx(1.0 - G_ * (1.0 - (TAU / T) * (np.exp(-(t[-1] - T) / TAU)
+                                                                            - np.exp(-t[-1] / TAU))), abs=5e-3)
+    assert np.abs(n_el[held] - ref[held]).max() / scale > 0.2  # the control misses the relaxation
 
 
 @pytest.mark.parametrize("params,match", [

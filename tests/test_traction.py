@@ -1,5 +1,5 @@
-"""Slip ratio, wheel force channels, effective rolling radius and footprint accumulation (design brief
-section 3) on analytic inputs."""
+"""Slip ratio, wheel force channels, effective rolling radius and footprint accumulation (the conventions
+of src/fesnow/traction.py and docs/tire_on_snow.md, "Channels") on analytic inputs."""
 from __future__ import annotations
 
 import math

@@ -15,7 +15,9 @@ MPM_FORMULATIONS = ("MPM",)  #: material points over a background grid, seeded f
 MPM_FACES = ("x-", "x+", "y-", "y+", "z-", "z+")  #: the faces of an MPM part's grid box
 MPM_WALLS = ("free", "slip", "stick")  #: kinds of grid wall on them
 SHELL_HOURGLASS_KINDS = ("stiffness", "none")
-SHELL_LAWS = ("linear_elastic", "neo_hookean", "mooney_rivlin", "yeoh")  #: laws a shell section can use
+#: laws a shell section can use (the rubber laws with their Prony twins, materials/hyperelastic_prony.py)
+SHELL_LAWS = ("linear_elastic", "neo_hookean", "mooney_rivlin", "yeoh", "neo_hookean_prony", "mooney_rivlin_prony",
+              "yeoh_prony")
 
 FRAME_RULES = ("cylindrical", "global", "element")  #: material direction 1 of a shell section
 

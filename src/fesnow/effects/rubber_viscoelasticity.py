@@ -6,13 +6,13 @@
 small strain G(t) = G0 (1 - g (1 - exp(-t/tau))) (materials/hyperelastic_prony.py). The effect turns a
 material of law neo_hookean, mooney_rivlin or yeoh into its ``<law>_prony`` twin with the keys
 ``prony_g = g`` and ``prony_tau_s = tau`` (a material already of a ``_prony`` law gets the term in its
-first free slot). The dissipation is internal work through the stress power. Solid parts only: a shell
-part of a targeted material is refused (its plane-stress points keep no history)."""
+first free slot). The dissipation is internal work through the stress power. Solid and shell parts
+alike: a shell section's thickness points keep the series' history, and the plane-stress condition holds
+for the relaxed stress (elements/shell4_kernels.py, plane_stress)."""
 from __future__ import annotations
 
 from fesnow.errors import CaseError, did_you_mean
 from fesnow.materials.hyperelastic_prony import KEYS, RUBBER_LAWS
-from fesnow.names import SHELL_FORMULATIONS
 
 from .registry import Effect, Param
 
@@ -46,15 +46,7 @@ def _targets(raw: dict, p: dict, where: str) -> list[tuple[str, dict]]:
 
 
 def _apply(raw: dict, p: dict, where: str) -> None:
-    targets = _targets(raw, p, where)
-    names = {n for n, _ in targets}
-    for i, part in enumerate(raw.get("part") or []):
-        if isinstance(part, dict) and part.get("material") in names and (
-                part.get("formulation") in SHELL_FORMULATIONS or part.get("section") is not None):
-            raise CaseError(f"{where}: part[{i}] ({part.get('name')!r}) is a shell part of material "
-                            f"{part['material']!r}; the Prony series is for solid (hexahedron) parts only "
-                            "(shell points keep no history); name the solid materials in materials = [...]")
-    for n, m in targets:
+    for n, m in _targets(raw, p, where):
         if m["law"] in RUBBER_LAWS:
             m["law"] = f"{m['law']}_prony"
         for g, t in KEYS:
@@ -70,7 +62,7 @@ EFFECT = Effect(
     summary="finite-strain Prony series on the rubber laws: the isochoric stress relaxes by g with time tau",
     strength=Param("g", "-", 0.3, 0.0, 0.9, "relaxation fraction g: G(t) = G0 (1 - g (1 - exp(-t/tau)))"),
     params=(Param("tau_s", "s", 0.01, 1e-6, 10.0, "relaxation time tau of the term"),),
-    apply=_apply, applies_to="materials of laws neo_hookean, mooney_rivlin, yeoh on solid parts "
+    apply=_apply, applies_to="materials of laws neo_hookean, mooney_rivlin, yeoh, on solid and shell parts "
                              "(materials = [...], default all of them)",
     extra_keys=("materials",),
     sets=("materials.<rubber>.law = <law>_prony", "materials.<rubber>.prony_g", "materials.<rubber>.prony_tau_s"),

@@ -200,7 +200,6 @@ class ShellBlock:
     F3: np.ndarray | None = None
     s6: np.ndarray | None = None
     mw: np.ndarray | None = None
-    hd: np.ndarray | None = None
     loc: np.ndarray | None = None
     out: np.ndarray | None = None
 
@@ -228,7 +227,7 @@ class ShellBlock:
 
     @property
     def nhist(self) -> int:
-        return 1
+        return max(1, len(self.law.history))
 
     @property
     def nlayers(self) -> int:
@@ -351,7 +350,6 @@ class ShellBlock:
         self.F3 = np.zeros((nch, 3, 3))
         self.s6 = np.zeros((nch, 6))
         self.mw = np.zeros((nch, WORK_SIZE))
-        self.hd = np.zeros((nch, 2, 1))
         self.loc = np.zeros((nch, 8, 4, 3))
         self.out = np.zeros((nch, OUT_WIDTH))
         # a registry of this block alone until Model.prepare links all shell blocks
@@ -411,12 +409,13 @@ class ShellBlock:
 
     def compute(self, bs: dict, X, u, v, buf: int, dt: float, b1: float, b2: float) -> None:
         """Element forces fe and moments me at the current state; one row per chunk into self.out."""
+        h = bs["hist"]
         sk.shell4_forces(self.conn, self.rconn, bs["alive"], X, u, v, bs["omega"], bs["quat"], self.B0,
                          self.gam0, self.Xh0, self.N0, self.ref, self.A0, self.law.law_id, self.props, self.sec,
                          self.zq, self.wq, self.rb, self.a0, self.cpsi, self.hgk, self.om20, bs["lam3"],
-                         bs["dl3"], bs["k33"],
+                         bs["dl3"], bs["k33"], h[buf], h[1 - buf],
                          bs["sig"], bs["res"], bs["rebar_force"], bs["fe"], bs["me"], bs["dte"], bs["eint"],
-                         bs["ehg"], self.mass_scale, dt, self.F3, self.s6, self.mw, self.hd, self.loc, self.out)
+                         bs["ehg"], self.mass_scale, dt, self.F3, self.s6, self.mw, self.loc, self.out)
 
     def update_extra_dofs(self, solver, bs: dict, dt: float) -> None:
         """Integrate the rotations of every shell node (only the registry owner acts)."""
@@ -495,19 +494,27 @@ class ShellBlock:
                "mises": mises.max(axis=1)}
         for k, L in enumerate(self.section.rebar):
             out[f"rebar_force_{L.name}"] = bs["rebar_force"][:, k].copy()
+        h = bs["hist"][buf].mean(axis=1)
+        for k, name in enumerate(self.law.history):
+            out[name] = h[:, k]
         return out
 
     def state_nbytes(self) -> int:
         ne, nq, nl = self.ne, self.nip, self.nlayers
         nr = self.registry.nr if self.registry is not None else 4 * ne
-        return 8 * ne * (3 * nq + 6 * nq + sk.RES_WIDTH + nl + 24 + 3) + ne + 8 * nr * 7 + 16
+        nH = ne if self.law.history else 1
+        return 8 * ne * (3 * nq + 6 * nq + sk.RES_WIDTH + nl + 24 + 3) + 16 * nH * nq * self.nhist + ne + 8 * nr * 7 + 16
 
     def state_arrays(self) -> dict[str, np.ndarray]:
         ne, nq, nl = self.ne, self.nip, self.nlayers
         nr = self.registry.nr
         quat = np.zeros((nr, 4))
         quat[:, 0] = 1.0
+        hist = np.zeros((2, ne if self.law.history else 1, nq, self.nhist))  # double-buffered, as the solids'
+        if self.law.history:
+            hist[:] = self.law.history_init(self.props)
         return {"lam3": np.ones((ne, nq)), "dl3": np.zeros((ne, nq)), "k33": np.full((ne, nq), float(self.sec[sk.SEC_K33])),
+                "hist": hist,
                 "sig": np.zeros((ne, nq, 6)), "res": np.zeros((ne, sk.RES_WIDTH)),
                 "rebar_force": np.zeros((ne, nl)), "fe": np.zeros((ne, 4, 3)), "me": np.zeros((ne, 4, 3)),
                 "dte": np.full(ne, np.inf), "alive": np.ones(ne, np.uint8), "eint": np.zeros(ne),

@@ -121,10 +121,12 @@ def _f2(zt, r00, r01, r10, r11, f00, f01, f10, f11, k00, k01, k10, k11):
 
 
 @njit(cache=True)
-def plane_stress(law_id, props, f00, f01, f10, f11, lam, k, F, s, h0, h1, w, G, rtol=PS_RTOL):
+def plane_stress(law_id, props, f00, f01, f10, f11, lam, k, F, s, h0, h1, w, G, rtol=PS_RTOL, dt=0.0):
     """sigma33 = 0 for F = [[f00, f01, 0], [f10, f11, 0], [0, 0, lam]] by a Newton iteration on the law's
-    point kernel (secant slope, start slope k). Returns (status, lambda3, slope); the stress is in ``s``
-    (status 0 converged, 1 kernel failure, 2 no convergence)."""
+    point kernel (secant slope, start slope k) over the step dt from the point's history h0 (a law with
+    history writes h1 at every iterate, so the converged one is the point's new history). Returns
+    (status, lambda3, slope); the stress is in ``s`` (status 0 converged, 1 kernel failure, 2 no
+    convergence)."""
     for i in range(3):
         for j in range(3):
             F[i, j] = 0.0
@@ -136,7 +138,7 @@ def plane_stress(law_id, props, f00, f01, f10, f11, lam, k, F, s, h0, h1, w, G, 
     r_prev = 0.0
     for it in range(PS_MAXIT):
         F[2, 2] = lam
-        c = material_update(law_id, props, F, F, 0.0, h0, h1, s, w)
+        c = material_update(law_id, props, F, F, dt, h0, h1, s, w)
         if not (c > 0.0):
             return 1, lam, k
         r = s[2]
@@ -233,9 +235,10 @@ def _fibres(e, rconn, quat, N0, Rn, dh, e10, e11, e12, e20, e21, e22, e30, e31, 
 
 @njit(cache=True, inline="always")
 def _through_thickness(e, ecc, zq, wq, r00, r01, r10, r11, f00, f01, f10, f11, k00, k01, k10, k11, law_id, props,
-                       lam3, dl3, k33, Fm3, s, h0, h1, w, G, pstol, sig):
-    """Plane stress at the thickness points and the resultants: returns (failed, NP (2x2), MP (2x2),
-    n11, n22, n12, m11, m22, m12); failed is an ERR_* code (0: all points converged)."""
+                       lam3, dl3, k33, Fm3, s, ho, hn, w, G, pstol, sig, dt):
+    """Plane stress at the thickness points (history ho -> hn per point, (nq, nh)) and the resultants:
+    returns (failed, NP (2x2), MP (2x2), n11, n22, n12, m11, m22, m12); failed is an ERR_* code (0: all
+    points converged)."""
     nq = zq.shape[0]
     np00 = np01 = np10 = np11 = 0.0
     mp00 = mp01 = mp10 = mp11 = 0.0
@@ -251,7 +254,7 @@ def _through_thickness(e, ecc, zq, wq, r00, r01, r10, r11, f00, f01, f10, f11, k
             break
         # start from the linear extrapolation of lambda3 in time (most points converge at once)
         st, lm, kk = plane_stress(law_id, props, a00, a01, a10, a11, lam3[e, q] + dl3[e, q], k33[e, q],
-                                  Fm3, s, h0, h1, w, G, pstol)
+                                  Fm3, s, ho[q], hn[q], w, G, pstol, dt)
         if st != 0:
             failed = ERR_MATERIAL
             break
@@ -469,17 +472,20 @@ def _stable_step(f00, f01, f10, f11, detm, om20e, mse):
 
 @njit(parallel=True, cache=True)
 def shell4_forces(conn, rconn, alive, X, u, v, omega, quat, B0, gam0, Xh0, N0, ref, A0, law_id, props, sec,
-                  zq, wq, rb, a0, cpsi, hgk, om20, lam3, dl3, k33, sig, res, rbf, fe, me, dte, eint, ehge, ms, dt,
-                  F3, s6, mw, hd, loc, out):
+                  zq, wq, rb, a0, cpsi, hgk, om20, lam3, dl3, k33, hist_o, hist_n, sig, res, rbf, fe, me, dte, eint,
+                  ehge, ms, dt, F3, s6, mw, loc, out):
     """Co-rotational S4R element forces (see the module docstring).
 
-    loc: per-chunk scratch (nch, 8, 4, 3): x, xhat, dhat, f^, m^, v, omega, R."""
+    hist_o, hist_n: the points' history at t^n and t^(n+1), (ne, nq, nh); (1, nq, 1) for a law without
+    history (every element then shares the one unused row). loc: per-chunk scratch (nch, 8, 4, 3): x,
+    xhat, dhat, f^, m^, v, omega, R."""
     ne = conn.shape[0]
     nch = out.shape[0]
     ecc = sec[SEC_ECC]
     kgh = sec[SEC_KGH]
     G = sec[SEC_G]
     pstol = sec[SEC_PSTOL]  # (SEC_C0, SEC_NU, SEC_HGF: section constants for reports; the step uses om20)
+    hw = 1 if hist_o.shape[0] == ne else 0  # history rows per element: one each, or the shared unused row
     for c in prange(nch):
         e0, e1 = chunk_range(c, ne, nch)
         xa = loc[c, 0]
@@ -493,8 +499,6 @@ def shell4_forces(conn, rconn, alive, X, u, v, omega, quat, B0, gam0, Xh0, N0, r
         Fm3 = F3[c]
         s = s6[c]
         w = mw[c]
-        h0 = hd[c, 0]
-        h1 = hd[c, 1]
         dtmin = 1e300
         work = 0.0
         ehg = 0.0
@@ -545,7 +549,8 @@ def shell4_forces(conn, rconn, alive, X, u, v, omega, quat, B0, gam0, Xh0, N0, r
                 continue
             (failed, np00, np01, np10, np11, mp00, mp01, mp10, mp11, n11, n22, n12, m11, m22,
              m12) = _through_thickness(e, ecc, zq, wq, r00, r01, r10, r11, f00, f01, f10, f11, k00, k01, k10, k11,
-                                       law_id, props, lam3, dl3, k33, Fm3, s, h0, h1, w, G, pstol, sig)
+                                       law_id, props, lam3, dl3, k33, Fm3, s, hist_o[e * hw], hist_n[e * hw], w, G,
+                                       pstol, sig, dt)
             if failed:
                 if err_e < 0:
                     err_e, err_c = e, failed

@@ -158,8 +158,11 @@ def load_checkpoint(
 def copy_saved(key: str, v: np.ndarray, saved: np.ndarray | None) -> None:
     """Copy a checkpoint's array ``saved`` into ``v`` in place. A checkpoint written before the contact
     pairs tracked sudden penetrations (contact.kernels._tracked_gap) lacks their ``track`` and has
-    fewer columns in ``last``: those start at zero."""
+    fewer columns in ``last``: those start at zero; one written before the shells kept point history
+    lacks a history-free shell block's ``hist`` (its one unused row): it keeps its fresh value."""
     if saved is None:
+        if key.endswith("/hist") and v.shape[1] == 1 and v.shape[-1] == 1:
+            return
         if not key.endswith("/track"):
             raise KeyError(f"checkpoint has no array {key!r}")
         v[...] = 0.0

@@ -12,8 +12,9 @@ strain relaxation modulus G(t) = G0 (1 - sum g_i (1 - exp(-t/tau_i))). The laws 
 rubber laws plus the keys ``prony_g``, ``prony_tau_s`` (term 1), ``prony_g2``, ``prony_tau2_s``,
 ``prony_g3``, ``prony_tau3_s`` (g = 0: no term); history per point: h_1..h_3 (Voigt 6 each) and
 S0_iso^n (6), 24 floats. A separate law because the per-point history of a block is fixed by its law
-(model.ElementBlock): the elastic laws keep no history and no stored F. Shell sections cannot use it
-(their plane-stress points keep no history). The wave speed is the instantaneous one (unchanged).
+(model.ElementBlock): the elastic laws keep no history and no stored F. Shell sections use it too (their
+thickness points keep the history; elements/shell4.py). The wave speed is the instantaneous one
+(unchanged).
 """
 from __future__ import annotations
 
