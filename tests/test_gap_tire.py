@@ -94,3 +94,24 @@ def test_the_model_against_its_own_runs_has_no_gap_to_attribute(work):
     p = work / "nominal.csv" if (work / "nominal.csv").is_file() else _measured(work, "nominal", {})
     res = diagnose(p, TINY, work / "d_none", effects=EFFECTS, cache_root=work / "model", progress=False)
     assert res["verdict"] == "none", (res["ranking"][:3], [r for r in res["regions"] if r["significant"]][:3])
+
+
+def test_a_row_without_stage_compares_with_the_steady_points_or_the_one_sweep():
+    """The default curve of a tire model: its steady-slip stages (all of them), else its one sweep stage;
+    with two sweep stages a row must name one (refused with its line, before any run)."""
+    from fesnow.gap.data import parse_measured
+    from fesnow.gap.tire import check_rows, default_stages
+
+    def case(*modes):
+        return {"wheel": {"body": "wheel"},
+                "stage": [{"name": "load", "wheel": {"mode": "load"}}] +
+                         [{"name": f"s{i}", "wheel": {"mode": m}} for i, m in enumerate(modes)]}
+    assert default_stages(case("sweep")) == ["s0"]
+    assert default_stages(case("sweep", "steady_slip", "steady_slip")) == ["s1", "s2"]
+    assert default_stages(case("sweep", "sweep")) is None
+    m = parse_measured("channel,x_name,x,value,sigma\nFx_Fz,slip,0.1,0.2,0.01\n", "m.csv")
+    check_rows(case("sweep"), m, "model.toml")
+    with pytest.raises(CaseError, match=r"m.csv:2: the row has no stage column and the model has several sweep"):
+        check_rows(case("sweep", "sweep"), m, "model.toml")
+    with pytest.raises(CaseError, match=r"no rolling stage"):
+        check_rows(case(), m, "model.toml")
