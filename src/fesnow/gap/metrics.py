@@ -1,16 +1,13 @@
 """Validation metrics (pure): the area metric of a deterministic prediction against a measured
 distribution (Oberkampf & Roy 2010, Verification and Validation in Scientific Computing, §12.8: the area
 between the two cumulative distributions), the signed gap per region and its significance against the
-combined numerical and measurement uncertainty (ASME V&V 20-2009 validation uncertainty), with the false
-discovery rate controlled over the cells (Benjamini & Hochberg 1995)."""
+combined numerical and measurement uncertainty (k = 2, ASME V&V 20-2009 validation uncertainty)."""
 from __future__ import annotations
 
 import numpy as np
 from scipy import stats
 
-#: false discovery rate of the cells called significant (Benjamini & Hochberg 1995, over all cells of a
-#: diagnosis: with 40 cells, |z| > 2 alone would flag about two by chance)
-FDR = 0.05
+K_SIGNIFICANT = 2.0  # coverage factor: |gap| > k u_val is significant
 
 
 def area_metric(y, sigma, m):
@@ -25,9 +22,7 @@ def area_metric(y, sigma, m):
 def region_table(channel, region, group, labels, y, sigma, m, u_num, scale) -> list[dict]:
     """One row per channel x region x condition group: signed mean gap (measured - model), its
     uncertainty u_val = sqrt(u_meas^2 + u_num^2) (means of the region's points), the area metric (also
-    relative to the channel scale), the standardized gap z = gap/u_val, its two-sided p-value adjusted
-    over the cells (``p_adjusted``, Benjamini-Hochberg, scipy.stats.false_discovery_control) and
-    ``significant`` (p_adjusted < :data:`FDR`; one cell: |z| > 1.96)."""
+    relative to the channel scale), the standardized gap z = gap/u_val and ``significant`` (|z| > k)."""
     channel, region = np.asarray(channel), np.asarray(region)
     group = np.asarray(group)
     rows = []
@@ -44,12 +39,8 @@ def region_table(channel, region, group, labels, y, sigma, m, u_num, scale) -> l
                 z = gap / u if u > 0 else np.inf * np.sign(gap)
                 rows.append({"channel": str(ch), "region": str(rg), "condition": labels[int(g)], "points": n,
                              "gap": gap, "uncertainty": u, "u_measurement": u_meas, "u_numerical": u_n,
-                             "area_metric": area, "area_relative": area / scale[str(ch)], "z": float(z)})
-    if rows:
-        p = stats.false_discovery_control(2.0 * stats.norm.sf(np.abs([r["z"] for r in rows])))
-        for r, q in zip(rows, p):
-            r["p_adjusted"] = float(q)
-            r["significant"] = bool(q < FDR)
+                             "area_metric": area, "area_relative": area / scale[str(ch)], "z": float(z),
+                             "significant": bool(abs(z) > K_SIGNIFICANT)})
     return rows
 
 

@@ -36,7 +36,7 @@ def _gap_map(res) -> str:
         for j in range(len(conds)):
             if np.isfinite(z[i, j]):
                 ax.text(j, i, f"{z[i, j]:.1f}", ha="center", va="center", fontsize=7)
-    fig.colorbar(im, label="gap / uncertainty z (significant: FDR 5 % over the cells)")
+    fig.colorbar(im, label="gap / uncertainty (|z| > 2 significant)")
     ax.set_title("gap map: (measured - model) / u_val")
     return _png(fig)
 
@@ -90,7 +90,7 @@ def write_report(path, res: dict) -> None:
              f"solver runs used: {res.get('runs_used')}; significant gap: {res['significant_gap']}</p>",
              "<h2>Where</h2>", _gap_map(res),
              _table(res["regions"], ["channel", "region", "condition", "gap", "uncertainty", "u_numerical",
-                                     "area_relative", "z", "p_adjusted", "significant"]),
+                                     "area_relative", "z", "significant"]),
              "<h2>Which (evidence: BIC, probabilities exp(-BIC/2) normalized)</h2>",
              _table(res["ranking"], ["candidate", "probability", "bic", "chi2", "k", "p_value"]),
              "<h3>Indistinguishable signatures</h3>",
