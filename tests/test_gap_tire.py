@@ -115,3 +115,20 @@ def test_a_row_without_stage_compares_with_the_steady_points_or_the_one_sweep():
         check_rows(case("sweep", "sweep"), m, "model.toml")
     with pytest.raises(CaseError, match=r"no rolling stage"):
         check_rows(case(), m, "model.toml")
+
+
+def test_a_failed_refinement_run_is_reported_and_left_out(work, tmp_path):
+    """A variant run that fails (here a refinement with an energy-balance limit no run can meet) is not
+    lost and does not stop the diagnosis: it is in ``failed_runs`` with its error and the screen uses the
+    refinements that ran; a failed base run stops the diagnosis with the error."""
+    model = tmp_path / "model.toml"
+    model.write_text(f'extends = "{TINY}"\n[gap.numerics.broken]\n"solver.energy_error_limit" = 1e-12\n')
+    p = work / "nominal.csv" if (work / "nominal.csv").is_file() else _measured(work, "nominal", {})
+    res = diagnose(p, model, tmp_path / "d", effects=[], cache_root=tmp_path / "cache", progress=False)
+    assert list(res["failed_runs"]) == ["num:broken"]
+    assert "energy-balance error" in res["failed_runs"]["num:broken"]
+    assert list(res["numerical"]) == ["dt_fine"] and res["verdict"] in ("none", "recalibration")
+    base = tmp_path / "base.toml"
+    base.write_text(f'extends = "{TINY}"\n[solver]\nenergy_error_limit = 1e-12\n')
+    with pytest.raises(CaseError, match=r"the base model run failed .*energy-balance error"):
+        diagnose(p, base, tmp_path / "d2", effects=[], cache_root=tmp_path / "cache", progress=False)

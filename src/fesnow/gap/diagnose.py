@@ -132,11 +132,17 @@ def diagnose(measured, model, out, effects="all", budget: int = 50, cache_root=N
 def _diagnose(meas, raw, spec, model, eff, not_app, pts, groups, labels, group, held_group, runner, bar, seed):
     bar.step("model runs: base, refinements, signatures", 0)
     flat = [q for v in pts.values() for q in v]
-    got = runner.run(flat, "model runs")  # one sweep: shared prefixes, one cluster; cached by point hash
-    dirs, i = {}, 0
+    got, errors = runner.run_all(flat, "model runs")  # one sweep: shared prefixes, one cluster; cached by point
+    dirs, failed, i = {}, {}, 0
     for lab, v in pts.items():
-        dirs[lab] = got[i:i + len(v)]
+        bad = [errors[j] for j in range(i, i + len(v)) if j in errors]
+        if bad:  # a variant that fails is left out and reported: its refinement, parameter or effect
+            failed[lab] = " ".join(bad[0].split())[:300]
+        else:
+            dirs[lab] = got[i:i + len(v)]
         i += len(v)
+    if "base" in failed:
+        raise CaseError(f"the base model run failed ({runner.dir}): {failed['base']}")
     bar.step("numerical screen", 0)
     m0 = _model_values(dirs["base"], raw, meas, group)
     nums = {lab[4:]: _model_values(d, raw, meas, group) - m0 for lab, d in dirs.items() if lab.startswith("num:")}
@@ -151,6 +157,8 @@ def _diagnose(meas, raw, spec, model, eff, not_app, pts, groups, labels, group, 
     bar.step("signatures: recalibration", 0)
     recal_cols, recal_q, recal_names, lo, hi = [], [], [], [], []
     for name, p in pl.active_recal(spec).items():
+        if f"recal:{name}" not in dirs or f"recal-:{name}" not in dirs:
+            continue  # a failed run at p +- h: the parameter is held at its nominal value (failed_runs)
         a, b = pl.quadratic(_model_values(dirs[f"recal-:{name}"], raw, meas, group), m0,
                             _model_values(dirs[f"recal:{name}"], raw, meas, group), pl.recal_step(p))
         recal_cols.append(a)
@@ -166,8 +174,8 @@ def _diagnose(meas, raw, spec, model, eff, not_app, pts, groups, labels, group, 
     regd = registry()
     ecols = {}
     for name, s in eff.items():
-        d = dirs[f"effect:{name}"]
-        ecols[name] = _model_values(d, raw, meas, group) - m0
+        if f"effect:{name}" in dirs:  # (an effect whose signature run failed is not a candidate: failed_runs)
+            ecols[name] = _model_values(dirs[f"effect:{name}"], raw, meas, group) - m0
 
     bar.step("which", 0)
     # a refinement's difference at one point is one draw of a numerical error that is correlated along
@@ -268,7 +276,8 @@ def _diagnose(meas, raw, spec, model, eff, not_app, pts, groups, labels, group, 
             shrink["rerun_keys"] = keys
     return {"verdict": verdict, "significant_gap": significant, "ranking": ranking,
             "regions": rows, "indistinguishable": indist, "fitted": fitted, "shrinkage": shrink,
-            "effects_tested": eff, "effects_not_applicable": not_app,
+            "effects_tested": {k: v for k, v in eff.items() if k in ecols}, "effects_not_applicable": not_app,
+            "failed_runs": failed,
             "numerical": {k: float(np.sqrt(np.mean((v / np.array([scale[c] for c in ch])) ** 2)))
                           for k, v in nums.items()},
             "measured": meas.path, "model": str(model), "conditions": labels,

@@ -102,5 +102,8 @@ def write_report(path, res: dict) -> None:
              _table([s], ["before", "predicted", "predicted_low", "predicted_high", "realized", "fraction_closed"]),
              _curves(res),
              f"<p>effects not applicable to this model: {html.escape(str(res['effects_not_applicable']))}</p>",
+             "<h3>Model runs that failed (left out of the screen and the candidates)</h3>",
+             _table([{"run": k, "error": v} for k, v in res.get("failed_runs", {}).items()], ["run", "error"])
+             if res.get("failed_runs") else "<p>none</p>",
              "</body></html>"]
     atomic_write_text(path, "\n".join(parts))

@@ -82,7 +82,7 @@ def run_bench(tier: str, n_cases: int, seed: int, out, model=None, cache_root=No
         hiddens.append(hidden)
     if workers > 1:  # the generator's runs of all cases side by side first
         gen.prepare(model, tier, hiddens, cache_root / "generator", workers)
-    cases = []
+    cases, skipped = [], []  # skipped: cases whose generator run failed (no measured data)
     t0 = time.perf_counter()
     bar = tqdm(range(n_cases), desc=f"gap-bench {tier}", unit="case", disable=not progress)
     for i in bar:
@@ -90,7 +90,12 @@ def run_bench(tier: str, n_cases: int, seed: int, out, model=None, cache_root=No
         d = out / "cases" / f"{i:03d}"
         d.mkdir(parents=True, exist_ok=True)
         tc = time.perf_counter()
-        g = gen.run_generator(model, tier, hidden, d / "measured.csv", cache_root / "generator")
+        try:
+            g = gen.run_generator(model, tier, hidden, d / "measured.csv", cache_root / "generator")
+        except RuntimeError as e:  # no data to diagnose: reported, not scored
+            skipped.append({"case": i, "kind": hidden["kind"], "info": hidden["info"],
+                            "error": " ".join(str(e).split())[:400]})
+            continue
         gen.write_truth(out / "truth" / f"{i:03d}.json", hidden, g)
         try:
             res = diagnose(d / "measured.csv", model, d / "diagnosis", effects=TIER_EFFECTS.get(tier, "all"),
@@ -109,11 +114,13 @@ def run_bench(tier: str, n_cases: int, seed: int, out, model=None, cache_root=No
         bar.set_postfix_str(f"{hidden['kind']} -> {res['verdict']}")
         sc = score_cases(cases)
         atomic_write_json(out / "bench.json", {"tier": tier, "seed": seed, "model": str(model), **sc,
-                                               "wall_s": time.perf_counter() - t0, "cases": cases})
+                                               "wall_s": time.perf_counter() - t0, "cases": cases,
+                                               "generator_failed": skipped})
     sc = score_cases(cases)
     sc["summary"]["wall_s"] = time.perf_counter() - t0
     atomic_write_json(out / "bench.json", {"tier": tier, "seed": seed, "model": str(model), **sc,
-                                           "wall_s": time.perf_counter() - t0, "cases": cases})
+                                           "wall_s": time.perf_counter() - t0, "cases": cases,
+                                           "generator_failed": skipped})
     return sc
 
 
