@@ -217,6 +217,8 @@ def _diagnose(meas, raw, spec, model, eff, not_app, pts, groups, labels, group, 
     fits = {}
     for c in cands:
         fits[c.name] = at.fit(c.subset(cal), r[cal], w[cal])
+    # a discrepancy cell without calibration points is not determined by the fit: it predicts 0 there
+    fits["unexplained"].theta[kR + np.where(~D[cal].any(axis=0))[0]] = 0.0
     ranking = at.rank(list(fits.values()))
     top = ranking[0]["candidate"]
     # none: no significant cell, or no candidate worth its parameters against the scatter left (a
