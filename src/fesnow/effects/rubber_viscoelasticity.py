@@ -8,7 +8,7 @@ material of law neo_hookean, mooney_rivlin or yeoh into its ``<law>_prony`` twin
 ``prony_g = g`` and ``prony_tau_s = tau`` (a material already of a ``_prony`` law gets the term in its
 first free slot). The dissipation is internal work through the stress power. Solid and shell parts
 alike: a shell section's thickness points keep the series' history, and the plane-stress condition holds
-for the relaxed stress (elements/shell4_kernels.py, plane_stress)."""
+for the relaxed stress (elements/shell4_plane_stress.py)."""
 from __future__ import annotations
 
 from fesnow.errors import CaseError, did_you_mean

@@ -42,6 +42,7 @@ from fesnow.elements import shell4_kernels as sk
 from fesnow.elements import shell4_rotation as sr
 from fesnow.elements.hex8_kernels import OUT_WIDTH
 from fesnow.elements.hourglass import Hourglass
+from fesnow.elements.shell4_plane_stress import PS_RTOL
 from fesnow.materials.base import WORK_SIZE, Law
 from fesnow.names import ROT_DOFS, SHELL_FORMULATIONS, SHELL_HOURGLASS_KINDS, SHELL_LAWS  # noqa: F401
 
@@ -168,7 +169,7 @@ class ShellBlock:
     section: ShellSection
     hourglass: object = None  # fesnow.model.Hourglass (kind 'stiffness' or 'none', coefficient)
     formulation: str = "S4R"
-    plane_stress_tol: float = sk.PS_RTOL  #: relative |sigma33| tolerance of the thickness-stretch iteration
+    plane_stress_tol: float = PS_RTOL  #: relative |sigma33| tolerance of the thickness-stretch iteration
     # reference operators (prepare)
     A0: np.ndarray | None = None
     B0: np.ndarray | None = None  # (ne, 4, 2)

@@ -73,9 +73,9 @@ from fesnow.chunks import chunk_range
 from fesnow.elements.scatter import gather_add as gather_moments  # noqa: F401 (the moments use the same CSR gather)
 
 from fesnow.linalg3 import quat_to_matrix
-from fesnow.materials.dispatch import material_update
 
 from .hex8_kernels import ERR_INVERTED, ERR_MATERIAL, ERR_NAN, store_chunk_out
+from .shell4_plane_stress import plane_stress
 
 # section parameter vector `sec`
 SEC_ECC, SEC_KGH, SEC_C0, SEC_NU, SEC_K33, SEC_G, SEC_HGF, SEC_PSTOL = range(8)
@@ -89,8 +89,6 @@ REF_WIDTH = 10
 # resultant columns `res` (material axes 1, 2 carried by the element; per unit current length)
 RES_N11, RES_N22, RES_N12, RES_M11, RES_M22, RES_M12, RES_Q1, RES_Q2 = range(8)
 RES_WIDTH = 8
-PS_MAXIT = 40  #: plane-stress iterations before a point is declared failed
-PS_RTOL = 1e-7  #: default: |sigma33| <= rtol (|sigma11| + |sigma22| + |sigma12|) + 1e-12 G (sec[SEC_PSTOL])
 
 
 @njit(cache=True, inline="always")
@@ -118,48 +116,6 @@ def _f2(zt, r00, r01, r10, r11, f00, f01, f10, f11, k00, k01, k10, k11):
     a10 = b10 * c00 + b11 * c10
     a11 = b10 * c01 + b11 * c11
     return j0, c00, c01, c10, c11, a00, a01, a10, a11
-
-
-@njit(cache=True)
-def plane_stress(law_id, props, f00, f01, f10, f11, lam, k, F, s, h0, h1, w, G, rtol=PS_RTOL, dt=0.0):
-    """sigma33 = 0 for F = [[f00, f01, 0], [f10, f11, 0], [0, 0, lam]] by a Newton iteration on the law's
-    point kernel (secant slope, start slope k) over the step dt from the point's history h0 (a law with
-    history writes h1 at every iterate, so the converged one is the point's new history). Returns
-    (status, lambda3, slope); the stress is in ``s`` (status 0 converged, 1 kernel failure, 2 no
-    convergence)."""
-    for i in range(3):
-        for j in range(3):
-            F[i, j] = 0.0
-    F[0, 0] = f00
-    F[0, 1] = f01
-    F[1, 0] = f10
-    F[1, 1] = f11
-    lam_prev = lam
-    r_prev = 0.0
-    for it in range(PS_MAXIT):
-        F[2, 2] = lam
-        c = material_update(law_id, props, F, F, dt, h0, h1, s, w)
-        if not (c > 0.0):
-            return 1, lam, k
-        r = s[2]
-        tol = rtol * (abs(s[0]) + abs(s[1]) + abs(s[3])) + 1e-12 * G
-        if abs(r) <= tol:
-            return 0, lam, k
-        if it > 0:
-            dl = lam - lam_prev
-            if dl != 0.0:
-                ks = (r - r_prev) / dl
-                if ks > 0.0 and np.isfinite(ks):
-                    k = ks
-        step = -r / k
-        if step > 0.25 * lam:
-            step = 0.25 * lam
-        elif step < -0.25 * lam:
-            step = -0.25 * lam
-        lam_prev = lam
-        r_prev = r
-        lam = lam + step
-    return 2, lam, k
 
 
 @njit(cache=True, inline="always")
