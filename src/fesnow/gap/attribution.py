@@ -72,10 +72,6 @@ class Fit:
     params: list[str]
 
     @property
-    def bic(self) -> float:
-        return self.chi2 + self.k * np.log(self.n)
-
-    @property
     def p_value(self) -> float:
         """Goodness of fit: P(chi^2_{n-k} >= chi2)."""
         return float(stats.chi2.sf(self.chi2, max(self.n - self.k, 1)))

@@ -46,13 +46,10 @@ def region_table(channel, region, group, labels, y, sigma, m, u_num, scale) -> l
 
 def cell_rms(v, channel, region, group) -> np.ndarray:
     """Per point: the RMS of ``v`` over its channel x region x condition cell."""
-    key = [f"{c}|{r}|{g}" for c, r, g in zip(channel, region, group)]
+    _, cell = np.unique(np.array([f"{c}|{r}|{g}" for c, r, g in zip(channel, region, group)]), return_inverse=True)
     v = np.asarray(v, float)
-    out = np.empty_like(v)
-    for k in dict.fromkeys(key):
-        sel = np.array([q == k for q in key])
-        out[sel] = np.sqrt(np.mean(v[sel] ** 2))
-    return out
+    ms = np.bincount(cell, weights=v * v) / np.bincount(cell)
+    return np.sqrt(ms[cell])
 
 
 def gap_size(y, m, channel, scale: dict, sel=None) -> float:

@@ -114,10 +114,17 @@ class Runner:
         return [self.dir / d for d in df["run_dir"]], errors
 
 
+def read_columns(path) -> dict[str, np.ndarray]:
+    """The columns of a numeric CSV table with a header row (block.csv, traction.csv)."""
+    import csv
+    with open(path) as f:
+        rows = list(csv.reader(f))
+    return {c: np.array([float(r[i]) for r in rows[1:]]) for i, c in enumerate(rows[0])}
+
+
 def block_curves(run_dir) -> dict:
     """channel -> (displacement, values) of a tread-block run's drag stage: its block.csv (docs/effects.md),
     written (atomically) if absent."""
-    import csv
     from fesnow.postproc_block import write_block_csv
     run_dir = Path(run_dir)
     p = run_dir / "stages" / "drag" / "block.csv"
@@ -125,9 +132,7 @@ def block_curves(run_dir) -> dict:
         if not (run_dir / "stages" / "drag" / "history.h5").is_file():
             raise CaseError(f"{run_dir}: no drag stage history (stages/drag/history.h5): not a tread-block run")
         write_block_csv(run_dir, stages=["drag"])
-    with open(p) as f:
-        rows = list(csv.reader(f))
-    cols = {c: np.array([float(r[i]) for r in rows[1:]]) for i, c in enumerate(rows[0])}
+    cols = read_columns(p)
     x = cols["displacement_m"]
     return {c: (x, v) for c, v in cols.items() if c not in ("time_s", "displacement_m")}
 

@@ -9,13 +9,14 @@ stages where it has them, else its one sweep stage. A steady-slip stage is its m
 """
 from __future__ import annotations
 
-import csv
 import json
 from pathlib import Path
 
 import numpy as np
 
 from fesnow.errors import CaseError
+
+from .model import read_columns
 
 #: the wheel modes whose traction.csv is a slip curve (sweep: skid to spin; steady_slip: one point)
 ROLLING_MODES = ("sweep", "steady_slip")
@@ -80,9 +81,7 @@ def stage_samples(run_dir, stage: str) -> dict[str, np.ndarray]:
     p = run_dir / "stages" / stage / "traction.csv"
     if not p.is_file():
         raise CaseError(f"{run_dir}: stage {stage!r} wrote no traction.csv (not a rolling stage, or it failed)")
-    with open(p) as f:
-        rows = list(csv.reader(f))
-    cols = {c: np.array([float(r[i]) for r in rows[1:]]) for i, c in enumerate(rows[0])}
+    cols = read_columns(p)
     win = _window(run_dir, stage)
     if win and len(cols["time_s"]):
         sel = (cols["time_s"] >= win[0] - 1e-12) & (cols["time_s"] <= win[1] + 1e-12)
