@@ -19,8 +19,11 @@ class CaseError(ValueError):
 
 
 def did_you_mean(word: str, choices: Iterable[str]) -> str:
-    """`` (did you mean 'x'?)`` for the closest choice, or an empty string."""
-    close = difflib.get_close_matches(word, list(choices), n=1, cutoff=0.6)
+    """`` (did you mean 'x'?)`` for the closest choice (a choice the word begins, such as 'gravity' of
+    'gravity_mps2', before a merely similar one), or an empty string."""
+    choices = list(choices)
+    close = [c for c in choices if word and c.startswith(word)][:1] \
+        or difflib.get_close_matches(word, choices, n=1, cutoff=0.6)
     return f" (did you mean {close[0]!r}?)" if close else ""
 
 

@@ -16,6 +16,7 @@ from fesnow.contact.tie import Tie
 from fesnow.contact.tie_rotation import rotation_patches
 from fesnow.contact.tie_weights import mortar_weights, node_weights, shell_tie_weights
 from fesnow.errors import CaseError, did_you_mean
+from fesnow.explicit.cavity import Cavity
 from fesnow.rigid.body import RigidBody
 
 from .resolve import friction as _friction
@@ -241,7 +242,39 @@ def build_interactions(case, model) -> Interactions:
         if tie is not None:
             ties.append(tie)
     studs = [_stud_law(s, pairs, model, f"stud_law[{i}]") for i, s in enumerate(data.get("stud_law", []))]
-    return Interactions(bodies, pairs, ties, studs)
+    cavities = [_cavity(ctx, c, ties, f"cavity[{i}]") for i, c in enumerate(data.get("cavity", []))]
+    return Interactions(bodies, pairs, ties, studs, cavities)
+
+
+def _cavity(ctx, c: dict, ties: list, where: str) -> Cavity:
+    """A [[cavity]]: its surfaces' faces turned into the cavity; an open one's rims follow its body (its
+    nodes, or tie slaves whose masters are all its nodes: the tire's side walls clamped in the bead)."""
+    m = ctx.model
+    for s in c["surfaces"]:
+        if s not in m.surfaces:
+            raise CaseError(f"{where}.surfaces: {s!r} is not a mesh surface{did_you_mean(s, m.surfaces)}; "
+                            f"mesh surfaces: {sorted(m.surfaces)}")
+    faces = np.vstack([m.surfaces[s] for s in c["surfaces"]])
+    if c["normals"] == "out_of_cavity":
+        faces = faces[:, ::-1]
+    body = ctx.bodies[c["body"]] if c.get("body") is not None else None
+    try:
+        cav = Cavity(c["name"], faces, m.X, body=body, axis=c["axis"], point=c.get("axis_point_m"),
+                     exponent=c["exponent"], p_atm=c["p_atm_pa"])
+    except ValueError as e:
+        raise CaseError(f"{where}.surfaces = {c['surfaces']!r}: {e}") from None
+    if body is not None and cav.rim_nodes.size:
+        follow = [body.nodes]
+        for t in ties:
+            on = np.isin(t.col, body.nodes)
+            whole = np.add.reduceat(on, t.ptr[:-1]) == np.diff(t.ptr)
+            follow.append(t.slaves[whole & (np.diff(t.ptr) > 0)])
+        loose = cav.rim_nodes[~np.isin(cav.rim_nodes, np.concatenate(follow))]
+        if loose.size:
+            raise CaseError(f"{where}.body = {c['body']!r}: {loose.size} of the {cav.rim_nodes.size} nodes on the "
+                            f"rims of the opening do not follow the body (node {int(loose[0])}); the body must "
+                            "carry the rims (its surface, nodes or parts, or a tie to them)")
+    return cav
 
 
 def _stud_law(s: dict, pairs: list, model, where: str) -> StudLaw:

@@ -18,6 +18,7 @@ from fesnow.wheel.case_schema import validate_wheel
 from fesnow.effects import apply_effects
 
 from .interactions import validate_interactions
+from .cavity import validate_cavities
 from .stud_law import validate_stud_laws
 from .locate import with_line
 from .shells import validate_shell_parts
@@ -223,6 +224,7 @@ def validate_case(raw: dict, path: Path | None = None) -> Case:
             raise CaseError(f"{where}.relaxation.alpha_per_s: required with damping = 'mass'")
     validate_interactions(data, names)  # rigid bodies, couplings, contact, ties, stage.rigid
     validate_stud_laws(data)  # [[stud_law]] names and hosts
+    validate_cavities(data)  # [[cavity]] and [[stage.cavity]]
     validate_shell_parts(data)  # S4R sections, rebar layers
     validate_wheel(data, names)  # [wheel] and [stage.wheel]
     return Case(data, path)

@@ -11,6 +11,7 @@ from fesnow.wheel.case_schema import STAGE_WHEEL, WHEEL  # the wheel protocol (d
 
 from .interactions import CASE_TABLES as _INTERACTION_TABLES, STAGE_TABLES as _STAGE_INTERACTION
 from .shells import SECTION  # S4R parts (docs/shells.md)
+from .cavity import CASE_TABLES as _CAVITY_TABLES, STAGE_TABLES as _STAGE_CAVITY
 from .stud_law import CASE_TABLES as _STUD_LAW_TABLES
 
 SCHEMA_VERSION = 1
@@ -299,6 +300,7 @@ STAGE = Table({
     "allow_unconverged": Scalar((bool,), default=False,
                                 doc="quasi-static: a stage that ends unconverged does not stop the run"),
     **_STAGE_INTERACTION,  # [[stage.rigid]] dof drives of rigid bodies and couplings (docs/contact.md)
+    **_STAGE_CAVITY,  # [[stage.cavity]]: the sealed gas cavities of the stage
     "wheel": Table(STAGE_WHEEL.fields, default=None, check=STAGE_WHEEL.check),  # axle drive of the stage
 })
 
@@ -367,6 +369,7 @@ CASE = Table({
     "initial_stress": ListOf(INITIAL_STRESS, default=[]),
     **_INTERACTION_TABLES,  # rigid_body, coupling, contact, general_contact, tie (docs/contact.md)
     **_STUD_LAW_TABLES,  # stud_law: studs as a force law at tread nodes (docs/mpm.md)
+    **_CAVITY_TABLES,  # cavity: sealed gas cavities (explicit/cavity.py)
     "environment": ENVIRONMENT,
     "gap": GAP,  # measured-data condition mapping of `fesnow gap` (docs/gap.md)
     "wheel": Table(WHEEL.fields, default=None),  # which body is the axle, parts the tire, pairs the ground

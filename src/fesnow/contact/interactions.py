@@ -3,7 +3,9 @@ the solver: contact pairs and ties are force terms (in that order, so that a tie
 forces of its slave nodes), rigid bodies and ties are constraints (in that order, so that a tie whose
 master is a rigid body's node sees its velocity). The stud laws (``studs``, :mod:`fesnow.contact.stud_law`)
 are force terms after the pairs (each reads its host pair's contact of the step) and answer as pairs do
-(history, health, node forces, checkpoint arrays). Built once per run; each stage sets the bodies'
+(history, health, node forces, checkpoint arrays). The sealed gas cavities (``cavities``,
+:mod:`fesnow.explicit.cavity`) are force terms before the ties (a tie hands on their pressure on its slave
+nodes), sealed and opened per stage. Built once per run; each stage sets the bodies'
 dof drives (:meth:`stage_setup`, after ``Solver.set_drive``)."""
 from __future__ import annotations
 
@@ -11,14 +13,15 @@ import numpy as np
 
 
 class Interactions:
-    def __init__(self, bodies=(), pairs=(), ties=(), studs=()):
+    def __init__(self, bodies=(), pairs=(), ties=(), studs=(), cavities=()):
         self.bodies = list(bodies)
         self.pairs = list(pairs)
         self.ties = list(ties)
         self.studs = list(studs)
+        self.cavities = list(cavities)
 
     def __bool__(self) -> bool:
-        return bool(self.bodies or self.pairs or self.ties)
+        return bool(self.bodies or self.pairs or self.ties or self.cavities)
 
     @property
     def ground_terms(self) -> list:
@@ -33,14 +36,18 @@ class Interactions:
 
     def attach(self, solver) -> None:
         """The pairs and ties as force terms, the bodies and ties as constraints (module docstring)."""
-        solver.attach(force_terms=self.pairs + self.studs + self.ties, constraints=self.bodies + self.ties)
+        solver.attach(force_terms=self.pairs + self.studs + self.cavities + self.ties,
+                      constraints=self.bodies + self.ties)
         solver.interactions = self
 
     def stage_setup(self, solver, drives: dict | None = None, initial: dict | None = None,
-                    reset_peaks: bool = True) -> None:
+                    reset_peaks: bool = True, sealed: dict | None = None) -> None:
         """drives: body name -> [(dof, kind, value, amp index)]; initial: body name -> (V, W) or None;
-        reset_peaks: start the stage's contact peaks (not when a stage resumes from a checkpoint)."""
+        reset_peaks: start the stage's contact peaks (not when a stage resumes from a checkpoint);
+        sealed: cavity name -> seal_pa of the stage's [[stage.cavity]] (the others are opened)."""
         drives = drives or {}
+        for c in self.cavities:
+            c.set_stage(solver, (sealed or {}).get(c.name))
         for b in self.bodies:
             b.set_drive(solver, drives.get(b.name, ()))
             if initial and initial.get(b.name):
@@ -69,6 +76,8 @@ class Interactions:
             row.update(p.history())
         for b in self.bodies:
             row.update(b.history())
+        for c in self.cavities:
+            row.update(c.history())
         return row
 
     def free_residual(self) -> float:
@@ -95,11 +104,14 @@ class Interactions:
             out["rigid_bodies"] = {b.name: b.health() for b in self.bodies}
         if self.ties:
             out["ties"] = {t.name: t.health() for t in self.ties}
+        if self.cavities:
+            out["cavities"] = {c.name: c.health() for c in self.cavities}
         return out
 
     def state_arrays(self) -> dict:
         out = {}
-        for kind, items in (("pair", self.pairs), ("body", self.bodies), ("tie", self.ties), ("stud", self.studs)):
+        for kind, items in (("pair", self.pairs), ("body", self.bodies), ("tie", self.ties), ("stud", self.studs),
+                           ("cavity", self.cavities)):
             for i, it in enumerate(items):
                 for k, a in it.state_arrays().items():
                     out[f"{kind}{i}_{it.name}/{k}"] = a

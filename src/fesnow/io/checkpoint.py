@@ -162,12 +162,13 @@ def copy_saved(key: str, v: np.ndarray, saved: np.ndarray | None) -> None:
     pairs tracked sudden penetrations (contact.kernels._tracked_gap) lacks their ``track`` and has
     fewer columns in ``last``: those start at zero; one written before the shells kept point history
     lacks a history-free shell block's ``hist`` (its one unused row): it keeps its fresh value; a state
-    saved without a ``[[stud_law]]`` (one added at a restart) leaves the law's arrays fresh (no stud engaged)
-    and the wheel's impulse sums of its group (listed last in ground_contacts) zero."""
+    saved without a ``[[stud_law]]`` or a ``[[cavity]]`` (one added at a restart) leaves the law's arrays
+    fresh (no stud engaged; the cavity open) and the wheel's impulse sums of its group (listed last in
+    ground_contacts) zero."""
     if saved is None:
         if key.endswith("/hist") and v.shape[1] == 1 and v.shape[-1] == 1:
             return
-        if re.match(r"stud\d+_", key.split("/")[-2] if "/" in key else ""):
+        if re.match(r"(stud|cavity)\d+_", key.split("/")[-2] if "/" in key else ""):
             return
         if not key.endswith("/track"):
             raise KeyError(f"checkpoint has no array {key!r}")

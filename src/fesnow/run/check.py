@@ -63,6 +63,12 @@ def check_report(case, solver) -> list[str]:
         lines.append(f"  stud_law {st.name!r}: {st.slaves.size} studs on the slave nodes of {st.host.name!r}, "
                      f"protrusion {st.protrusion_m * 1e3:g} mm, rut density {st.density_kgm3:g} kg/m^3, table "
                      f"{st.table.path}")
+    for c in inter.cavities:
+        shut = (f"open at {c.rim_nodes.size} rim nodes, closed by {c.body.name!r} ({c.V_closure:.4g} m^3)"
+                if c.rim_nodes.size else "closed")
+        V = c.volume(solver.model.X, np.zeros_like(solver.model.X))
+        lines.append(f"  cavity {c.name!r}: {len(c.faces)} faces, {shut}, volume {V:.5g} m^3 as meshed, gas "
+                     f"exponent {c.n:g}")
     for t in inter.ties:
         rot = f", {t.n_rot} with rotations (master patch spin)" if t.n_rot else ""
         lines.append(f"  tie {t.name!r}: {t.n_tied} slave nodes{rot}")

@@ -97,7 +97,8 @@ def stage_drive(solver: Solver, case, stage: dict, hooks=(), resumed: bool = Fal
         solver.mass_scaling = None
     if inter:
         try:
-            inter.stage_setup(solver, rigid_drives, reset_peaks=not resumed)
+            inter.stage_setup(solver, rigid_drives, reset_peaks=not resumed,
+                              sealed={c["name"]: c["seal_pa"] for c in stage.get("cavity", [])})
         except ValueError as e:
             raise CaseError(f"stage {stage['name']!r}: {e}") from None
     solver.update_limiting_blocks()
