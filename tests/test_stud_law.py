@@ -180,6 +180,23 @@ def test_a_table_without_its_force_column_is_refused_with_the_column(tmp_path):
         load_case(write_case(tmp_path / "bad.toml", c))
 
 
+def test_the_shipped_table_holds_the_sweep_and_its_physics():
+    """The shipped table (src/fesnow/presets/stud_force_law.csv, the sub-model's ten points): the pin's drag
+    grows with the protrusion (flush < 1 mm < 2 mm) and with the rut density (300 < 350 < 400 kg/m^3), and
+    with the pressure from 50 to 100 kPa; the drag at 15 m/s (the snow's inertia) exceeds 1 m/s; its
+    ranges are the sweep's (0-2 mm, 300-400 kg/m^3). A table written with a column swapped or a point
+    lost fails here."""
+    from fesnow.contact.stud_table import BUILTIN
+    t = StudForceTable.load(BUILTIN)
+    F = lambda h=0.002, v=1.0, p=5e4, rho=350.0: t.steady(h, v, p, rho)[0]  # noqa: E731
+    assert np.allclose(t.base, [0.002, 1.0, 5e4, 350.0], rtol=1e-3)
+    assert F(h=0.0) < F(h=0.001) < F() and F(h=0.0) < 0.3 * F()
+    assert F(rho=300.0) < F() < F(rho=400.0)
+    assert F(p=1e5) > 1.1 * F() and F(v=15.0) > 1.5 * F()
+    assert all(1.0 < F(v=v) < 2.0 for v in (0.5, 4.0)) and 1.0 < F(p=2.5e4) < 2.0
+    assert [float(t.knots[k][i]) for k in (0, 3) for i in (0, -1)] == [0.0, 0.002, 300.0, 400.0]
+
+
 def test_the_tire_has_one_stud_site_per_stud_on_its_tread_top():
     """120 distinct tread-top nodes, each within half a tread element of its stud's footprint centre, on
     the tire without studs as on the studded one; none on a tread too coarse for the layout."""
