@@ -199,7 +199,9 @@ def test_thread_count_does_not_change_the_result(tmp_path):
 
 
 def long_case() -> dict:
-    case = block_case()
+    """A block ringing for 100 s; its first checkpoint (and history flush) comes at step 1500 whatever the
+    machine's load (by the wall clock it would come after 10 s, a few hundred steps on a loaded machine)."""
+    case = block_case(solver={"first_checkpoint_s": 1e6, "first_checkpoint_steps": 1500})
     case["stage"] = [{"name": "ring", "kind": "dynamic", "duration_s": 100.0,
                       "bc": [{"set": "bottom", "dof": ["x", "y", "z"], "type": "fixed"}],
                       "initial_velocity": [{"set": "top", "velocity_mps": [0.2, 0.0, -0.1]}],
@@ -217,8 +219,8 @@ def test_sigint_writes_checkpoint_and_resume_continues_bitwise(tmp_path):
                           "--no-plots"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         t0 = time.time()
-        while time.time() - t0 < 180:  # stepping: the history has been flushed once (100 rows)
-            if (run / "stages" / "ring" / "history.h5").is_file():
+        while time.time() - t0 < 180:  # stepping: the first checkpoint (step 1500, long_case) is written
+            if (run / "checkpoint.h5").is_file():
                 break
             assert p.poll() is None, p.stderr.read()[-2000:]
             time.sleep(0.02)
