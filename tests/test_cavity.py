@@ -11,7 +11,8 @@ import pytest
 
 from fesnow.build import load_case
 from fesnow.errors import CaseError
-from fesnow.explicit.cavity import Cavity, closure_volume, face_flux
+from fesnow.explicit import node_kernels as nk
+from fesnow.explicit.cavity import Cavity, closure_volume, enclosed_volume_flux
 from fesnow.io.history import read_history
 from fesnow.rigid.body import rotation
 from fesnow.run.stages import StageRunner
@@ -68,12 +69,13 @@ def test_the_volume_of_an_open_ring_closed_by_its_rim_is_exact():
     negative volume, and sealing refuses it."""
     X, f, exact = ring()
     c, a = np.zeros(3), np.array([0.0, 1.0, 0.0])
-    out = np.zeros(len(f))
-    face_flux(f, X, np.zeros_like(X), c, a, out)
+    u, ff = np.zeros_like(X), np.zeros((len(f), 4, 3))
+    nk.pressure_forces(f, X, u, np.ones(len(f)), ff)  # the unit pressure's nodal forces
+    open_ = enclosed_volume_flux(f, X, u, c, a, ff)  # the open faces' part
     Vc, rim = closure_volume(f, X, c, a)
-    assert abs(-out.sum() + Vc - exact) < 1e-12 * exact
+    assert abs(open_ + Vc - exact) < 1e-12 * exact
     outer = 0.5 * 24 * np.sin(2 * np.pi / 24) * 0.35 ** 2 * 0.2
-    assert abs(-out.sum() - outer) < 1e-12 and Vc < -0.4 * exact  # negative control: no closure, 48 % more
+    assert abs(open_ - outer) < 1e-12 and Vc < -0.4 * exact  # negative control: no closure, 48 % more
     assert np.allclose(np.hypot(X[rim, 0], X[rim, 2]), 0.2)
     body = _Body([0, 0, 0], rim)
     cav = Cavity("air", f[:, ::-1], X, body=body)

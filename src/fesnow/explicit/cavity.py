@@ -8,9 +8,10 @@ to the axis (point c, unit direction a), div F = 1, so by the divergence theorem
     V = - sum_faces int F . (x_xi x x_eta) dxi deta + V_closure,
 
 each face integrated by 2 x 2 Gauss points (exact for bilinear faces: the integrand is at most
-quadratic in each coordinate). F is parallel to any plane normal to the axis, so an opening whose rims
-lie in such planes (a tire's inner liner, open at the two rim seats) adds no flux through the discs
-that close it to the axis; what the discs enclose beyond the cavity is the solid under the rigid bands
+quadratic in each coordinate), through the nodal forces of a unit pressure on the faces, which the
+cavity then scales by its pressure (:func:`enclosed_volume_flux`). F is parallel to any plane normal
+to the axis, so an opening whose rims lie in such planes (a tire's inner liner, open at the two rim
+seats) adds no flux through the discs that close it to the axis; what the discs enclose beyond the cavity is the solid under the rigid bands
 that join the rims pairwise along the axis (the rim well between the two rim seats; on the tire also
 the bead tops under the side walls' inner halves), V_closure = sum over bands of +-h / 3 (A_1 + A_2 +
 sqrt(A_1 A_2)) (frusta: exact for prisms or similar rims), computed once at the reference state: the
@@ -32,7 +33,7 @@ does not name it opens it (no pressure).
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from . import node_kernels as nk
 from .protocol import ForceTerm
@@ -42,41 +43,23 @@ from .solver import SolverError
 SEALED, CONTENT, VOL, PRES, WORK, V_SEAL = range(6)
 
 
-@njit(parallel=True, cache=True)
-def face_flux(faces, X, u, c, a, out):
-    """out[k] = int over face k of F . (x_xi x x_eta) dxi deta, F = (x - c)_perp / 2 (module docstring)."""
-    g = 1.0 / np.sqrt(3.0)
-    for k in prange(faces.shape[0]):
-        s = 0.0
-        for q in range(4):
-            xi = -g if (q == 0 or q == 3) else g
-            et = -g if q < 2 else g
-            t0 = t1 = t2 = s0 = s1 = s2 = p0 = p1 = p2 = 0.0
-            for b in range(4):
-                bx = -1.0 if (b == 0 or b == 3) else 1.0
-                by = -1.0 if b < 2 else 1.0
-                n = faces[k, b]
-                x0 = X[n, 0] + u[n, 0] - c[0]
-                x1 = X[n, 1] + u[n, 1] - c[1]
-                x2 = X[n, 2] + u[n, 2] - c[2]
-                dxi = 0.25 * bx * (1.0 + by * et)
-                det_ = 0.25 * by * (1.0 + bx * xi)
-                na = 0.25 * (1.0 + bx * xi) * (1.0 + by * et)
-                t0 += dxi * x0
-                t1 += dxi * x1
-                t2 += dxi * x2
-                s0 += det_ * x0
-                s1 += det_ * x1
-                s2 += det_ * x2
-                p0 += na * x0
-                p1 += na * x1
-                p2 += na * x2
-            ax = p0 * a[0] + p1 * a[1] + p2 * a[2]
-            f0 = 0.5 * (p0 - ax * a[0])
-            f1 = 0.5 * (p1 - ax * a[1])
-            f2 = 0.5 * (p2 - ax * a[2])
-            s += f0 * (t1 * s2 - t2 * s1) + f1 * (t2 * s0 - t0 * s2) + f2 * (t0 * s1 - t1 * s0)
-        out[k] = s
+@njit(cache=True)
+def enclosed_volume_flux(faces, X, u, c, a, ff):
+    """V - V_closure = sum_k sum_b F(x_b) . ff[k, b], with ff the nodal forces of a unit follower pressure,
+    -int N_b (x_xi x x_eta) (``node_kernels.pressure_forces``, 2 x 2 Gauss): F = (x - c)_perp / 2 is affine,
+    so F(x) = sum_b N_b F(x_b) on a bilinear face and this is minus the faces' flux of F (module
+    docstring). A serial sum: the same at any thread count."""
+    s = 0.0
+    for k in range(faces.shape[0]):
+        for b in range(4):
+            n = faces[k, b]
+            x0 = X[n, 0] + u[n, 0] - c[0]
+            x1 = X[n, 1] + u[n, 1] - c[1]
+            x2 = X[n, 2] + u[n, 2] - c[2]
+            ax = x0 * a[0] + x1 * a[1] + x2 * a[2]
+            s += 0.5 * ((x0 - ax * a[0]) * ff[k, b, 0] + (x1 - ax * a[1]) * ff[k, b, 1]
+                        + (x2 - ax * a[2]) * ff[k, b, 2])
+    return s
 
 
 def _rims(faces: np.ndarray) -> list[np.ndarray]:
@@ -154,22 +137,22 @@ class Cavity(ForceTerm):
         if self.rim_nodes.size and body is None:
             raise ValueError("the surfaces are open: name the rigid body that closes the opening (body = ...)")
         self.acc = np.zeros(6)
-        self._flux = np.zeros(len(self.faces))
-        self._p = np.zeros(len(self.faces))
+        self._one = np.ones(len(self.faces))
         self._ff = np.zeros((len(self.faces), 4, 3))
         self._r0 = self.c0 - (body.ref0 if body is not None else 0.0)
         self._c = self.c0.copy()
         self._a = self.a0.copy()
 
     def volume(self, X: np.ndarray, u: np.ndarray) -> float:
-        """The enclosed volume at the configuration X + u (the body's current axis)."""
+        """The enclosed volume at the configuration X + u (the body's current axis); leaves the unit
+        pressure's nodal forces in ``_ff``."""
         if self.body is not None:  # c = x_O + Q (c_0 - x_O0), a = Q a_0
             Q = self.body.Q
             np.dot(Q, self._r0, out=self._c)
             self._c += self.body.x
             np.dot(Q, self.a0, out=self._a)
-        face_flux(self.faces, X, u, self._c, self._a, self._flux)
-        return -float(self._flux.sum()) + self.V_closure
+        nk.pressure_forces(self.faces, X, u, self._one, self._ff)
+        return enclosed_volume_flux(self.faces, X, u, self._c, self._a, self._ff) + self.V_closure
 
     def set_stage(self, solver, seal_pa: float | None) -> None:
         """Seal at gauge ``seal_pa`` and the present volume unless sealed already; None: open it."""
@@ -198,8 +181,7 @@ class Cavity(ForceTerm):
         p = acc[CONTENT] / V ** self.n - self.p_atm
         acc[WORK] += 0.5 * (acc[PRES] + p) * (V - acc[VOL])
         acc[VOL], acc[PRES] = V, p
-        self._p[:] = p
-        nk.pressure_forces(self.faces, solver.model.X, solver.state.u, self._p, self._ff)
+        self._ff *= p  # the unit pressure's forces of volume()
         nk.scatter_faces(self.faces, self._ff, solver.state.fext)
 
     # --- outputs ----------------------------------------------------------------------------------
