@@ -65,6 +65,12 @@ def test_effect_tables_are_checked_with_the_key_named():
         apply_effects(_raw({"friction_temperature": {"per_10K": 0.1}}))
     with pytest.raises(CaseError, match=r"effects\.friction_velocity\.speed: unknown key"):
         apply_effects(_raw({"friction_velocity": {"speed": 1.0}}))
+    for name in FRICTION_EFFECTS:  # nothing to act on: refused (a diagnosis would test a signature of zeros)
+        raw = _raw({name: {}})
+        raw.pop("contact")
+        raw.setdefault("environment", {"temperature_c": -5.0})
+        with pytest.raises(CaseError, match=rf"effects\.{name}: the case has no \[\[contact\]\] pair"):
+            apply_effects(raw)
 
 
 def test_effects_compose_on_one_pair_and_leave_the_others():

@@ -101,7 +101,7 @@ def check_stage_references(case, sets: dict, surfaces: dict) -> None:
                     raise CaseError(f"stage[{i}].{kind}[{j}].{key} = {item[key]!r}: no such "
                                     f"{'node set' if key == 'set' else 'surface'}"
                                     f"{did_you_mean(item[key], pool)}; defined: {sorted(pool)}")
-        for key in ("reaction_sets", "displacement_sets"):
+        for key in ("reaction_sets", "displacement_sets", "column_sets"):
             for name in st["output"][key]:
                 if name not in sets:
                     raise CaseError(f"stage[{i}].output.{key}: {name!r} is not a node set"

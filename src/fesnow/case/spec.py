@@ -272,6 +272,9 @@ OUTPUT = Table({
     "history_points": Scalar(I, default=200, check=positive),
     "reaction_sets": Vector(default=[], item=Scalar(S)),
     "displacement_sets": Vector(default=[], item=Scalar(S)),
+    "column_sets": Vector(default=[], item=Scalar(S),
+                          doc="node sets on a snow surface: history rho_<set>_kgpm3, the mean density of the "
+                              "solid column under the set's x-y box, and A_<set>_m2, that box's area"),
     "distortion": Scalar((bool,), default=False,
                          doc="write min_scaled_jacobian (the smallest scaled corner Jacobian) of every hexahedron"),
 })
@@ -344,8 +347,14 @@ GAP_PARAM = Table({
                    "several contact pairs)"),
     "nominal": Scalar(F), "lo": Scalar(F), "hi": Scalar(F),
 }, check=lambda t, path: _gap_range(t, path))
+GAP_PLATE = Table({
+    "set": Scalar(S, doc="the plate's node set (listed in the stage's reaction_sets, displacement_sets and "
+                         "column_sets)"),
+    "stage": Scalar(S, doc="the stage that presses the plate in"),
+}, default=None)
 GAP = Table({
     "conditions": MapOf(GAP_CONDITION, default={}),
+    "plate": GAP_PLATE,
     "fixed": MapOf(Scalar((str, float, int)), default={},
                    doc="conditions the model holds at one value (a measured row with another is refused)"),
     "recalibrate": MapOf(GAP_PARAM, default={}),

@@ -44,8 +44,12 @@ def target_pairs(raw: dict, p: dict, where: str) -> list[dict]:
 
 
 def modify(raw: dict, p: dict, where: str, edit) -> None:
-    """``edit(general_table)`` on the friction of every target pair."""
-    for c in target_pairs(raw, p, where):
+    """``edit(general_table)`` on the friction of every target pair; a case without one is refused (the
+    effect would change nothing: not a candidate of a diagnosis, docs/gap.md)."""
+    targets = target_pairs(raw, p, where)
+    if not targets:
+        raise CaseError(f"{where}: the case has no [[contact]] pair whose friction this effect could change")
+    for c in targets:
         g = as_general(c.get("friction"))
         if g.get("law") != "general":
             raise CaseError(f"{where}: contact pair {c.get('name')!r} has friction law {g.get('law')!r}, "

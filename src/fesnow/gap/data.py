@@ -24,7 +24,7 @@ from fesnow.io.atomic import atomic_write_text
 CHANNELS = {
     # tire traction (traction.csv, docs/tire_on_snow.md)
     "Fx_Fz": ("slip",), "DP_Fz": ("slip",), "RR_Fz": ("slip",), "My_Nm": ("slip",),
-    "sinkage_m": ("slip", "displacement_m", "slip_speed_mps", "none"),
+    "sinkage_m": ("slip", "displacement_m", "slip_speed_mps", "contact_pressure_pa", "none"),
     "contact_area_m2": ("slip", "load_N", "displacement_m", "slip_speed_mps", "none"),
     "deflection_m": ("load_N", "none"),
     "rut_density_kgpm3": ("none", "slip", "contact_pressure_pa"),

@@ -16,8 +16,10 @@ from . import attribution as at
 from . import plan as pl
 from .data import read_measured
 from .metrics import cell_rms, gap_size, region_table
-from .model import Runner, bin_means, condition_keys, read_model, run_curves
+from .model import PATH_AXES, Runner, condition_keys, curve_at, read_model, run_curves
 from .regions import condition_label, regions
+from .plate import check_rows as check_plate_rows
+from .plate import check_same_plate, is_plate_model
 from .tire import check_rows as check_tire_rows
 from .tire import is_tire_model
 
@@ -33,6 +35,7 @@ def _predict(run_dir, raw, meas, rows: np.ndarray) -> np.ndarray:
     chans = np.array(meas.channel)[rows]
     stages = np.array([str(meas.conditions[i].get("stage")) for i in rows])
     xs = meas.x[rows]
+    xn = np.array(meas.x_name)[rows]
     for st in dict.fromkeys(stages):
         curves = run_curves(run_dir, raw, None if st == "None" else st)
         for ch in dict.fromkeys(chans[stages == st]):
@@ -41,7 +44,7 @@ def _predict(run_dir, raw, meas, rows: np.ndarray) -> np.ndarray:
                                 f"(outputs: {sorted(curves)})")
             sel = (chans == ch) & (stages == st)
             cx, cy = curves[ch]
-            out[sel] = bin_means(cx, cy, xs[sel])
+            out[sel] = curve_at(cx, cy, xs[sel], str(xn[sel][0]))
     return out
 
 
@@ -52,21 +55,28 @@ def _model_values(dirs: list[Path], raw, meas, group: np.ndarray) -> np.ndarray:
         m[rows] = _predict(d, raw, meas, rows)
     if np.isnan(m).any():
         i = int(np.where(np.isnan(m))[0][0])
+        cx = run_curves(dirs[group[i]], raw, meas.conditions[i].get("stage"))[meas.channel[i]][0]
+        reach = f" ({float(cx.min()):.4g} to {float(cx.max()):.4g} in {dirs[group[i]]})" if len(cx) else ""
         raise CaseError(f"{meas.path}:{meas.lines[i][0]}: x = {float(meas.x[i])!r} lies outside the model's "
-                        f"{meas.x_name[i]} range")
+                        f"{meas.x_name[i]} range{reach}")
     return m
 
 
 def _check_outputs(raw: dict, meas, model) -> None:
-    """Before any run: the model is a tire (wheel) case or a tread-block drag, and every measured channel
-    and axis is one of its outputs (traction.csv against the slip; block.csv against the displacement)."""
+    """Before any run: the model is a tire (wheel) case, a plate ([gap.plate]) or a tread-block drag, and
+    every measured channel and axis is one of its outputs (traction.csv against the slip; the plate's
+    compaction against the contact pressure; block.csv against the displacement)."""
     if is_tire_model(raw):
         check_tire_rows(raw, meas, model)
         return
+    if is_plate_model(raw):
+        check_plate_rows(raw, meas, model)
+        return
     from fesnow.postproc_block import COLUMNS
     if "drag" not in {s.get("name") for s in raw.get("stage", [])}:
-        raise CaseError(f"--model {model}: the diagnosis predicts tire runs (a [wheel] table, traction.csv) and "
-                        "tread-block drag runs (a 'drag' stage, block.csv); this case is neither (docs/gap.md)")
+        raise CaseError(f"--model {model}: the diagnosis predicts tire runs (a [wheel] table, traction.csv), "
+                        "plate runs (a [gap.plate] table) and tread-block drag runs (a 'drag' stage, block.csv); "
+                        "this case is none of them (docs/gap.md)")
     outs = set(COLUMNS) - {"time_s", "displacement_m"}
     for i, (c, xn) in enumerate(zip(meas.channel, meas.x_name)):
         if c not in outs or xn != "displacement_m":
@@ -130,6 +140,8 @@ def diagnose(measured, model, out, effects="all", budget: int = 50, cache_root=N
 
 
 def _diagnose(meas, raw, spec, model, eff, not_app, pts, groups, labels, group, held_group, runner, bar, seed):
+    if any(n in PATH_AXES for n in meas.x_name):  # a loading path's reach is known from the base runs only:
+        _model_values(runner.run(pts["base"], "base runs"), raw, meas, group)  # refuse before the rest
     bar.step("model runs: base, refinements, signatures", 0)
     flat = [q for v in pts.values() for q in v]
     got, errors = runner.run_all(flat, "model runs")  # one sweep: shared prefixes, one cluster; cached by point
@@ -145,7 +157,15 @@ def _diagnose(meas, raw, spec, model, eff, not_app, pts, groups, labels, group, 
         raise CaseError(f"the base model run failed ({runner.dir}): {failed['base']}")
     bar.step("numerical screen", 0)
     m0 = _model_values(dirs["base"], raw, meas, group)
-    nums = {lab[4:]: _model_values(d, raw, meas, group) - m0 for lab, d in dirs.items() if lab.startswith("num:")}
+    vals = {}
+    for lab, d in dirs.items():
+        try:  # a variant that compares another plate, or whose curve misses a measured x, is left out too
+            if is_plate_model(raw):
+                check_same_plate(d, dirs["base"], raw)
+            vals[lab] = _model_values(d, raw, meas, group)
+        except CaseError as e:
+            failed[lab] = " ".join(str(e).split())[:300]
+    nums = {lab[4:]: v - m0 for lab, v in vals.items() if lab.startswith("num:")}
     u_num = np.sqrt(sum(d ** 2 for d in nums.values())) if nums else np.zeros(len(meas))
     y, sigma = meas.value, meas.sigma
     ch = np.array(meas.channel)
@@ -157,10 +177,9 @@ def _diagnose(meas, raw, spec, model, eff, not_app, pts, groups, labels, group, 
     bar.step("signatures: recalibration", 0)
     recal_cols, recal_q, recal_names, lo, hi = [], [], [], [], []
     for name, p in pl.active_recal(spec).items():
-        if f"recal:{name}" not in dirs or f"recal-:{name}" not in dirs:
+        if f"recal:{name}" not in vals or f"recal-:{name}" not in vals:
             continue  # a failed run at p +- h: the parameter is held at its nominal value (failed_runs)
-        a, b = pl.quadratic(_model_values(dirs[f"recal-:{name}"], raw, meas, group), m0,
-                            _model_values(dirs[f"recal:{name}"], raw, meas, group), pl.recal_step(p))
+        a, b = pl.quadratic(vals[f"recal-:{name}"], m0, vals[f"recal:{name}"], pl.recal_step(p))
         recal_cols.append(a)
         recal_q.append(b)
         recal_names.append(name)
@@ -174,8 +193,8 @@ def _diagnose(meas, raw, spec, model, eff, not_app, pts, groups, labels, group, 
     regd = registry()
     ecols = {}
     for name, s in eff.items():
-        if f"effect:{name}" in dirs:  # (an effect whose signature run failed is not a candidate: failed_runs)
-            ecols[name] = _model_values(dirs[f"effect:{name}"], raw, meas, group) - m0
+        if f"effect:{name}" in vals:  # (an effect whose signature run failed is not a candidate: failed_runs)
+            ecols[name] = vals[f"effect:{name}"] - m0
 
     bar.step("which", 0)
     # a refinement's difference at one point is one draw of a numerical error that is correlated along
@@ -202,7 +221,7 @@ def _diagnose(meas, raw, spec, model, eff, not_app, pts, groups, labels, group, 
         cands.append(at.Candidate("numerical", np.column_stack([R, N]), np.r_[lo, [-5.0] * N.shape[1]],
                                   np.r_[hi, [5.0] * N.shape[1]], recal_names + [f"numerical.{k}" for k in nums], Q))
     fshift = pl.shifted_model([run_curves(d, raw, groups[g].get("stage")) for g, d in enumerate(dirs["base"])],
-                              ch, meas.x, group, m0)
+                              ch, meas.x, group, m0, meas.x_name)
     kR = R.shape[1]
     span = float(np.ptp(meas.x)) if len(meas) > 1 else 1.0
     cands.append(at.Candidate("measurement", np.column_stack([R, np.zeros((len(meas), 3))]),
@@ -272,6 +291,10 @@ def _diagnose(meas, raw, spec, model, eff, not_app, pts, groups, labels, group, 
             for g, dd in zip(hg, d):
                 rr = np.where(group == g)[0]
                 m1[rr] = _predict(dd, raw, meas, rr)
+            if np.isnan(m1[held]).any():
+                shrink["rerun_error"] = "the re-run's curve does not reach every held-out x"
+                d = None
+        if keys is not None and d is not None:
             real = gap_size(y, m1, ch, scale, held)
             shrink.update(realized=real, fraction_closed=(before - real) / before if before > 0 else None)
             curves["rerun"] = m1.tolist()

@@ -1,7 +1,8 @@
 """``fesnow gap export``: fesnow runs written in the measured-data format (docs/gap.md), so that a
 simulated run can serve as a measurement. Tread-block runs: ``block.csv`` of the drag stage, binned along
-the displacement; tire runs: each rolling stage's ``traction.csv`` binned along the slip (a steady-slip
-stage: its measuring window's mean), with the stage name (extra column ``stage``) and its health
+the displacement; plate runs ([gap.plate]): the compaction curves binned along the contact pressure; tire
+runs: each rolling stage's ``traction.csv`` binned along the slip (a steady-slip stage: its measuring
+window's mean), with the stage name (extra column ``stage``) and its health
 (energy-balance error, the extra column ``energy_error``, which is not a condition);
 the studs count as ``extended`` from the first stage with a ``[[stage.extend]]`` table on.
 Optional Gaussian noise (``noise_frac`` of each channel's mean magnitude, also written as sigma).
@@ -17,7 +18,10 @@ import numpy as np
 from fesnow.errors import CaseError
 
 from .data import CONDITIONS, write_measured
-from .model import bin_means, block_curves
+from .model import bin_means, block_curves, curve_at
+from .plate import CHANNELS as PLATE_CHANNELS
+from .plate import X_NAME as PLATE_X
+from .plate import is_plate_model, plate_curves
 from .tire import CHANNELS as TIRE_CHANNELS
 from .tire import rolling_stages, stage_samples
 
@@ -95,6 +99,23 @@ def block_rows(run: Path, bins: int = 8) -> list[dict]:
     return rows
 
 
+def plate_rows(run: Path, bins: int = 8) -> list[dict]:
+    """One row per channel and contact-pressure bin of a plate run (bins over its loading path)."""
+    raw = _case(run)
+    curves = plate_curves(run, raw)
+    p = curves["rut_density_kgpm3"][0]
+    edges = np.linspace(0.0, float(p.max()), bins + 1)
+    centres = 0.5 * (edges[1:] + edges[:-1])
+    cond = run_conditions(raw)
+    rows = []
+    for ch in PLATE_CHANNELS:
+        xs, ys = curves[ch]
+        for c, v in zip(centres, curve_at(xs, ys, centres, PLATE_X)):
+            if math.isfinite(v):
+                rows.append({"channel": ch, "x_name": PLATE_X, "x": float(c), "value": float(v), **cond})
+    return rows
+
+
 def tire_rows(run: Path, slip_bin: float = 0.1) -> list[dict]:
     """One row per channel and slip bin of each rolling stage's traction.csv, with the stage and its
     health; a steady-slip stage is one row per channel at its window's mean slip."""
@@ -146,9 +167,13 @@ def export_runs(runs, out, noise_frac: float = 0.0, seed: int = 0, bins: int = 8
         r = Path(r)
         raw = _case(r)
         stages = {s.get("name") for s in raw.get("stage", [])}
-        got = block_rows(r, bins) if "drag" in stages and not raw.get("wheel") else tire_rows(r)
+        if is_plate_model(raw):
+            got = plate_rows(r, bins)
+        else:
+            got = block_rows(r, bins) if "drag" in stages and not raw.get("wheel") else tire_rows(r)
         if not got:
-            raise CaseError(f"{r}: no drag stage (tread block) or rolling stage (tire) to export")
+            raise CaseError(f"{r}: no drag stage (tread block), rolling stage (tire) or plate stage ([gap.plate]) "
+                            "to export")
         rows.extend(got)
     scale = {}
     for ch in {q["channel"] for q in rows}:

@@ -139,9 +139,40 @@ def block_curves(run_dir) -> dict:
 
 def run_curves(run_dir, raw: dict, stage: str | None = None) -> dict:
     """channel -> (x, values) of a model run: a tire run's traction curves against the slip (of ``stage``,
-    or its default curve; :func:`fesnow.gap.tire.tire_curves`), else a tread-block run's drag curves."""
+    or its default curve; :func:`fesnow.gap.tire.tire_curves`), a plate run's compaction curves against
+    the contact pressure (:func:`fesnow.gap.plate.plate_curves`), else a tread-block run's drag curves."""
+    from .plate import is_plate_model, plate_curves
     from .tire import is_tire_model, tire_curves
-    return tire_curves(run_dir, raw, stage) if is_tire_model(raw) else block_curves(run_dir)
+    if is_tire_model(raw):
+        return tire_curves(run_dir, raw, stage)
+    return plate_curves(run_dir, raw) if is_plate_model(raw) else block_curves(run_dir)
+
+
+#: x axes along which a model curve is one smooth loading path (a plate's contact pressure): read at the
+#: measured x by interpolation, not binned like a record of noisy samples
+PATH_AXES = ("contact_pressure_pa",)
+#: how far past its last sample a loading path is extended, along the slope of its end of that length
+#: (fraction of its x span; a variant pressed to the same depth in stiffer or softer snow ends at another
+#: pressure)
+PATH_EXTENSION = 0.1
+
+
+def curve_at(x: np.ndarray, y: np.ndarray, xs: np.ndarray, x_name: str) -> np.ndarray:
+    """The model curve (x, y) at the measured ``xs`` of axis ``x_name``: along a loading path
+    (:data:`PATH_AXES`, x increasing) interpolated, extended linearly up to :data:`PATH_EXTENSION` of its
+    span past the last sample, NaN further (and below the first); else :func:`bin_means`."""
+    xs = np.asarray(xs, float)
+    if x_name not in PATH_AXES:
+        return bin_means(x, y, xs)
+    out = np.interp(xs, x, y, left=np.nan, right=np.nan)
+    if len(x) >= 2:
+        span = float(x[-1] - x[0])
+        j = int(np.searchsorted(x, x[-1] - PATH_EXTENSION * span))
+        j = min(j, len(x) - 2)
+        slope = (y[-1] - y[j]) / (x[-1] - x[j])
+        ext = (xs > x[-1]) & (xs <= x[-1] + PATH_EXTENSION * span)
+        out[ext] = y[-1] + slope * (xs[ext] - x[-1])
+    return out
 
 
 def bin_means(x: np.ndarray, y: np.ndarray, centres: np.ndarray) -> np.ndarray:

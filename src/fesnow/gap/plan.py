@@ -85,15 +85,16 @@ def quadratic(m_minus, m0, m_plus, h):
     return (m_plus - m_minus) / (2.0 * h), (m_plus - 2.0 * m0 + m_minus) / (2.0 * h * h)
 
 
-def shifted_model(curves: list[dict], channel, x, group, m0):
+def shifted_model(curves: list[dict], channel, x, group, m0, x_name):
     """f(dx, gain, offset; rows): the measurement model's change of the model values: measured =
     (1 + gain [force channel]) m(x - dx) + offset [force channel], m(x - dx) the bin means of the model's
     own curves (one per condition group) at the shifted bins; returns (theta tail, rows) -> change."""
     ch = np.asarray(channel)
     x = np.asarray(x, float)
     g = np.asarray(group)
+    xn = np.asarray(x_name)
     force = np.isin(ch, FORCE_CHANNELS).astype(float)
-    from .model import bin_means
+    from .model import curve_at
 
     span = float(np.ptp(x)) if len(x) > 1 else 1.0
     grid = np.linspace(-SHIFT_SPAN * span, SHIFT_SPAN * span, 61)
@@ -105,7 +106,7 @@ def shifted_model(curves: list[dict], channel, x, group, m0):
                 continue
             cx, cy = curves[int(k)][c]
             for i, d in enumerate(grid):
-                v = bin_means(cx, cy, x[sel] - d)
+                v = curve_at(cx, cy, x[sel] - d, xn[sel][0])
                 table[i, sel] = np.where(np.isfinite(v), v, m0[sel])
 
     def shifted(dx: float, rows: np.ndarray) -> np.ndarray:

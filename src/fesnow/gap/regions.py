@@ -1,5 +1,5 @@
 """Regions of a measured curve (docs/gap.md, "Where"): the slip bands of a tire curve, the phases of a
-tread-block drag, and ``value`` for single values. Pure functions."""
+tread-block drag, ``compaction`` along a plate's pressure and ``value`` for single values. Pure functions."""
 from __future__ import annotations
 
 import numpy as np
@@ -23,7 +23,8 @@ def slip_band(s: float) -> str:
 
 def regions(x_name: list[str], x: np.ndarray) -> list[str]:
     """The region of every point: a slip band, ``onset``/``steady`` along a drag (fraction of the largest
-    measured displacement or slip speed), ``loading`` against the load, ``value`` for single values."""
+    measured displacement or slip speed), ``loading`` against the load, ``compaction`` against the contact
+    pressure, ``value`` for single values."""
     x = np.asarray(x, float)
     out = []
     xmax = {}
@@ -36,6 +37,8 @@ def regions(x_name: list[str], x: np.ndarray) -> list[str]:
             out.append("onset" if abs(v) <= ONSET_FRACTION * xmax[n] else "steady")
         elif n == "load_N":
             out.append("loading")
+        elif n == "contact_pressure_pa":
+            out.append("compaction")
         else:
             out.append("value")
     return out

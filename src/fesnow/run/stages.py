@@ -39,6 +39,7 @@ from fesnow.model import Model
 from fesnow.wheel.program import WheelProgram
 from fesnow.wheel.travel import check_bed_length
 
+from .columns import Column
 from .drive import apply_initial_velocity, stage_drive  # noqa: F401 (stage_drive: also fesnow.run.stages')
 from .hooks import StageContext, check_hook
 
@@ -86,6 +87,7 @@ class StageRunner:
         sv = case.data["solver"]
         self.solver = Solver(self.model, bulk_viscosity=tuple(sv["bulk_viscosity"]), safety=sv["safety_factor"])
         self.results: list[StageResult] = [StageResult(s["name"]) for s in case.stages]
+        self.columns = {n: Column(self.model, n) for s in case.stages for n in s["output"]["column_sets"]}
         self._stop_signal = None
         self.checkpoint_interval = sv["checkpoint_interval_s"]
         self.first_checkpoint = (sv["first_checkpoint_s"], sv["first_checkpoint_steps"])  # wall s, steps
@@ -514,6 +516,9 @@ class StageRunner:
             ids = self.model.node_sets[name]
             for d, ax in enumerate("xyz"):
                 row[f"U_{name}_{ax}"] = float(s.u[ids, d].mean())
+        for name in stage["output"]["column_sets"]:  # run/columns.py
+            row[f"rho_{name}_kgpm3"] = self.columns[name].density(self.model, s)
+            row[f"A_{name}_m2"] = self.columns[name].area
         row.update({k: float(v) for k, v in self.interactions.history().items()})  # contact, rigid bodies
         return row
 
