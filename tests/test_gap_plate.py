@@ -138,17 +138,19 @@ def test_plate_data_without_an_effect_is_diagnosed_none(work):
 
 
 def test_hidden_snow_sintering_is_found_on_plate_data_and_the_gap_closes(work):
-    """snow_sintering b = 1 (cohesion and cap hardening doubled) in the measured plate: named, its strength
-    fitted within a factor 3 (measured 0.51: the linear signature at b = 0.5 under-predicts a strong snow
-    effect, docs/effects.md "Signatures"), most of the held-out gap closed by the re-run (measured 92 %)."""
+    """snow_sintering b = 2 (cohesion and cap hardening tripled) in the measured plate: named, its strength
+    fitted within a factor 3 (measured 0.82: the linear signature at b = 0.5 under-predicts a strong snow
+    effect, docs/effects.md "Signatures"), most of the held-out gap closed by the re-run (measured 76 %).
+    (At b = 1 the tiny model's own numerics — its 50 mm mesh refined, half its hourglass stiffness, 40 %
+    and 37 % RMS — hide the gap: `none`.)"""
     from fesnow.gap.diagnose import diagnose
-    csv = _measured(work, "sint", {"effects.snow_sintering.b": 1.0})
+    csv = _measured(work, "sint", {"effects.snow_sintering.b": 2.0})
     res = diagnose(csv, TINY, work / "d_sint", effects=["snow_sintering", "snow_density_modulus"],
                    cache_root=work / "cache", progress=False)
     s = res["shrinkage"]
     print(res["verdict"], res["ranking"][:3], res["fitted"].get("snow_sintering"), s)
     assert res["verdict"] == "snow_sintering", res["ranking"][:3]
-    assert 0.33 < res["fitted"]["snow_sintering"]["snow_sintering.strength"] < 3.0
+    assert 0.67 < res["fitted"]["snow_sintering"]["snow_sintering.strength"] < 6.0
     assert s["fraction_closed"] > 0.5
 
 
@@ -165,3 +167,52 @@ def test_a_refinement_that_moves_the_plate_edge_is_refused(work):
     check_same_plate([fine], [base], raw)  # 25 mm: the edge stays on a node line
     with pytest.raises(CaseError, match=r"the plate's area is 0.005625 m\^2, the base run's 0.01 m\^2"):
         check_same_plate([moved], [base], raw)
+
+
+def test_a_refinement_that_falls_short_screens_the_points_it_reaches(work, tmp_path):
+    """A refinement pressed only 60 % as deep ends at a lower pressure: it screens the points it reaches,
+    the others are listed as unscreened (not dropped, not read as zero uncertainty without a word)."""
+    from fesnow.gap.diagnose import diagnose
+    csv = work / "none.csv" if (work / "none.csv").is_file() else _measured(work, "none", {})
+    case = tmp_path / "shallow.toml"
+    case.write_text(f'extends = "{TINY}"\n[gap.numerics.shallow]\n"amplitudes.press.to" = 0.6\n')
+    res = diagnose(csv, case, tmp_path / "d", effects=[], cache_root=work / "cache_shallow", progress=False)
+    n = len(res["points"]["x"])
+    assert "num:shallow" not in res["failed_runs"]
+    assert 0 < res["unscreened"]["shallow"] < n
+    assert all(q["unscreened"] == ["shallow"] for q in res["regions"])
+    assert res["numerical"]["shallow"] > 0.0
+
+
+def test_two_points_of_their_own_conditions_are_underdetermined(work, tmp_path):
+    """The model's density + 100 kg/m^3 at two pressures, each its own condition (a `site` column): one
+    calibration point fits every candidate with a parameter exactly, so the verdict is `unexplained` with
+    `underdetermined`; the same offset on every point of one condition (the control) is determined."""
+    import csv as _csv
+
+    from fesnow.gap.diagnose import diagnose
+    src = work / "none.csv" if (work / "none.csv").is_file() else _measured(work, "none", {})
+    with open(src) as f:
+        rows = [r for r in _csv.DictReader(f) if r["channel"] == "rut_density_kgpm3"]
+    for r in rows:
+        r["value"] = str(float(r["value"]) + 100.0)
+        r["sigma"] = "10"
+
+    def write(name, sel, site):
+        p = tmp_path / name
+        with open(p, "w", newline="") as f:
+            w = _csv.DictWriter(f, fieldnames=list(rows[0]) + ["site"])
+            w.writeheader()
+            for k, r in enumerate(sel):
+                w.writerow({**r, "site": site(k)})
+        return p
+
+    two = diagnose(write("two.csv", [rows[2], rows[-2]], lambda k: "ab"[k]), TINY, tmp_path / "d2",
+                   effects=["snow_sintering"], cache_root=work / "cache", progress=False)
+    assert two["significant_gap"] and two["calibration_points"] == 1
+    assert two["underdetermined"] and two["verdict"] == "unexplained"
+    assert not two["ranking"][0]["determined"]
+    many = diagnose(write("many.csv", rows, lambda k: "a"), TINY, tmp_path / "dm", effects=["snow_sintering"],
+                    cache_root=work / "cache", progress=False)
+    assert many["significant_gap"] and many["calibration_points"] >= 3
+    assert not many["underdetermined"]

@@ -48,12 +48,14 @@ def _predict(run_dir, raw, meas, rows: np.ndarray) -> np.ndarray:
     return out
 
 
-def _model_values(dirs: list[Path], raw, meas, group: np.ndarray) -> np.ndarray:
+def _model_values(dirs: list[Path], raw, meas, group: np.ndarray, partial: bool = False) -> np.ndarray:
+    """The runs' values at every measured point; a point beyond a curve's reach raises CaseError (is NaN
+    with ``partial``)."""
     m = np.full(len(meas), np.nan)
     for g, d in enumerate(dirs):
         rows = np.where(group == g)[0]
         m[rows] = _predict(d, raw, meas, rows)
-    if np.isnan(m).any():
+    if np.isnan(m).any() and not (partial and np.isfinite(m).any()):
         i = int(np.where(np.isnan(m))[0][0])
         cx = run_curves(dirs[group[i]], raw, meas.conditions[i].get("stage"))[meas.channel[i]][0]
         reach = f" ({float(cx.min()):.4g} to {float(cx.max()):.4g} in {dirs[group[i]]})" if len(cx) else ""
@@ -162,16 +164,22 @@ def _diagnose(meas, raw, spec, model, eff, not_app, pts, groups, labels, group, 
         try:  # a variant that compares another plate, or whose curve misses a measured x, is left out too
             if is_plate_model(raw):
                 check_same_plate(d, dirs["base"], raw)
-            vals[lab] = _model_values(d, raw, meas, group)
+            vals[lab] = _model_values(d, raw, meas, group, partial=lab.startswith("num:"))
         except CaseError as e:
             failed[lab] = " ".join(str(e).split())[:300]
     nums = {lab[4:]: v - m0 for lab, v in vals.items() if lab.startswith("num:")}
+    # a refinement that falls short of some points (a loading path ending lower) screens the others only
+    unscreened = {k: np.isnan(v) for k, v in nums.items() if np.isnan(v).any()}
+    nums = {k: np.nan_to_num(v, nan=0.0) for k, v in nums.items()}
     u_num = np.sqrt(sum(d ** 2 for d in nums.values())) if nums else np.zeros(len(meas))
     y, sigma = meas.value, meas.sigma
     ch = np.array(meas.channel)
     scale = {c: float(np.mean(np.abs(y[ch == c]))) or 1.0 for c in dict.fromkeys(meas.channel)}
     reg = np.array(regions(meas.x_name, meas.x))
     rows = region_table(ch, reg, group, labels, y, sigma, m0, u_num, scale)
+    for q in rows:  # the refinements that do not reach the cell's points (their u_num there is not known)
+        sel = (ch == q["channel"]) & (reg == q["region"]) & (np.array(labels)[group] == q["condition"])
+        q["unscreened"] = [k for k, miss in unscreened.items() if miss[sel].any()]
     significant = any(r["significant"] for r in rows)
 
     bar.step("signatures: recalibration", 0)
@@ -245,6 +253,14 @@ def _diagnose(meas, raw, spec, model, eff, not_app, pts, groups, labels, group, 
     verdict = top if significant else "none"
     if verdict not in ("none", "unexplained") and fits[verdict].p_value < P_UNEXPLAINED:
         verdict = "unexplained"
+    # a candidate with as many parameters as calibration points fits them exactly whatever it is: when
+    # the top one is such, the data cannot tell the causes apart (ln n = 0 leaves BIC no penalty either)
+    n_cal = int(cal.sum())
+    for q in ranking:
+        q["determined"] = bool(q["k"] < n_cal)
+    underdetermined = bool(significant and not ranking[0]["determined"])
+    if underdetermined:
+        verdict = "unexplained"
     indist = at.indistinguishable({**ecols, **{f"numerical.{k}": v for k, v in nums.items()}}, R, w)
 
     fitted = {}
@@ -299,10 +315,11 @@ def _diagnose(meas, raw, spec, model, eff, not_app, pts, groups, labels, group, 
             shrink.update(realized=real, fraction_closed=(before - real) / before if before > 0 else None)
             curves["rerun"] = m1.tolist()
             shrink["rerun_keys"] = keys
-    return {"verdict": verdict, "significant_gap": significant, "ranking": ranking,
+    return {"verdict": verdict, "significant_gap": significant, "underdetermined": underdetermined,
+            "calibration_points": n_cal, "ranking": ranking,
             "regions": rows, "indistinguishable": indist, "fitted": fitted, "shrinkage": shrink,
             "effects_tested": {k: v for k, v in eff.items() if k in ecols}, "effects_not_applicable": not_app,
-            "failed_runs": failed,
+            "failed_runs": failed, "unscreened": {k: int(v.sum()) for k, v in unscreened.items()},
             "numerical": {k: float(np.sqrt(np.mean((v / np.array([scale[c] for c in ch])) ** 2)))
                           for k, v in nums.items()},
             "measured": meas.path, "model": str(model), "conditions": labels,

@@ -87,12 +87,15 @@ def write_report(path, res: dict) -> None:
     parts = ["<html><head><meta charset='utf-8'><title>fesnow gap</title></head><body>",
              f"<h1>Sim-to-real gap: verdict <code>{html.escape(res['verdict'])}</code></h1>",
              f"<p>measured: {html.escape(res['measured'])}; model: {html.escape(res['model'])}; "
-             f"solver runs used: {res.get('runs_used')}; significant gap: {res['significant_gap']}</p>",
+             f"solver runs used: {res.get('runs_used')}; significant gap: {res['significant_gap']}; "
+             f"calibration points: {res.get('calibration_points')}"
+             + ("; <b>underdetermined</b>: the top candidate has as many parameters as calibration points, "
+                "so the data cannot tell the causes apart" if res.get("underdetermined") else "") + "</p>",
              "<h2>Where</h2>", _gap_map(res),
              _table(res["regions"], ["channel", "region", "condition", "gap", "uncertainty", "u_numerical",
-                                     "area_relative", "z", "significant"]),
+                                     "unscreened", "area_relative", "z", "significant"]),
              "<h2>Which (evidence: BIC, probabilities exp(-BIC/2) normalized)</h2>",
-             _table(res["ranking"], ["candidate", "probability", "bic", "chi2", "k", "p_value"]),
+             _table(res["ranking"], ["candidate", "probability", "bic", "chi2", "k", "p_value", "determined"]),
              "<h3>Indistinguishable signatures</h3>",
              _table(res["indistinguishable"], ["a", "b", "cosine"]) if res["indistinguishable"] else "<p>none</p>",
              "<h3>Fitted (top candidate)</h3>",
