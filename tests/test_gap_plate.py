@@ -49,6 +49,15 @@ def test_a_confined_column_has_the_density_of_its_mass_over_its_volume(tmp_path)
     assert h["rho_top_kgpm3"][-1] == pytest.approx(RHO0 * h0 / (h0 - z), rel=5e-3)
 
 
+def test_fesnow_check_describes_the_column():
+    """The tiny model's quarter plate covers 2 x 2 of its 50 mm columns of 4 elements: 16 elements, the
+    snow of 0.1 x 0.1 x 0.15 m at 200 kg/m^3."""
+    from fesnow.build import load_case
+    from fesnow.run.estimate import estimate
+    line = next(q for q in estimate(load_case(TINY), measure=False).splitlines() if "column" in q)
+    assert "column 'plate': 16 solid elements under its 0.01 m^2 box, 0.3 kg" in line
+
+
 def test_the_column_is_the_snow_under_the_plate(tmp_path):
     """Under the tiny model's quarter plate pressed 90 mm into 150 mm: the column is denser than the
     initial snow and than the bed's mean, and less dense than its one-dimensional bound (snow flows out

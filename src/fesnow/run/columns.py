@@ -38,17 +38,34 @@ class Column:
     def _box(x):
         return x[:, :2].min(axis=0), x[:, :2].max(axis=0)
 
+    def members(self, model, x: np.ndarray, alive=None):
+        """(block index, element ids) of the elements whose centroids at positions ``x`` lie under the set's
+        x-y box there (and are alive: ``alive[k]`` per block, None for all)."""
+        lo, hi = self._box(x[self.ids])
+        out = []
+        for k in self.blocks:
+            c = x[model.blocks[k].conn].mean(axis=1)[:, :2]
+            inside = np.all((c >= lo) & (c <= hi), axis=1)
+            if alive is not None:
+                inside &= alive[k] != 0
+            out.append((k, np.nonzero(inside)[0]))
+        return out
+
     def density(self, model, state) -> float:
         """Mean density (kg/m^3) of the alive elements whose current centroids lie under the set's current
         x-y box; NaN when none does."""
-        x = model.X + state.u
-        lo, hi = self._box(x[self.ids])
         m = v = 0.0
-        for k in self.blocks:
+        for k, e in self.members(model, model.X + state.u, [bs["alive"] for bs in state.blocks]):
             b, bs = model.blocks[k], state.blocks[k]
-            c = x[b.conn].mean(axis=1)[:, :2]
-            e = np.nonzero(np.all((c >= lo) & (c <= hi), axis=1) & (bs["alive"] != 0))[0]
             J = np.linalg.det(b.deformation_gradient(bs, state.buf, state.u)[e]).mean(axis=1)
             m += float(b.element_mass()[e].sum())
             v += float((J * b.V0[e]).sum())
         return m / v if v > 0.0 else float("nan")
+
+    def describe(self, model) -> str:
+        """One line for ``fesnow check``: the column at the reference state."""
+        mem = self.members(model, model.X)
+        n = sum(len(e) for _, e in mem)
+        mass = sum(float(model.blocks[k].element_mass()[e].sum()) for k, e in mem)
+        return (f"  column {self.name!r}: {n} solid elements under its {self.area:.4g} m^2 box, {mass:.4g} kg "
+                f"(history rho_{self.name}_kgpm3, A_{self.name}_m2)")

@@ -25,6 +25,7 @@ from fesnow.explicit.solver import Solver
 from fesnow.model import Model
 
 from .check import check_report
+from .columns import Column
 
 SAMPLE_ABOVE = 200_000  #: elements; above this the timing is sampled per block
 SAMPLE_ELEMENTS = 65536  #: elements per block in the (larger) sample
@@ -194,6 +195,8 @@ def estimate(case: Case, measure: bool = True) -> str:
                      f"stable dt {solver.safety * dte.min():.3g} s (element {int(dte.argmin())}), "
                      f"mass {b.element_mass().sum():.4g} kg")
     lines += check_report(case, solver)  # rigid bodies (their 2 sqrt(m/k) step), contact pairs, ties
+    for name in dict.fromkeys(n for st in case.stages for n in st["output"]["column_sets"]):
+        lines.append(Column(model, name).describe(model))  # the rut-density columns (run/columns.py)
     lines += bed
     dt = solver.stable_dt()
     lines.append(f"stable time step: {dt:.4g} s (safety factor {solver.safety})")
