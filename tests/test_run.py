@@ -463,7 +463,7 @@ def test_the_run_directory_copy_reads_relative_mesh_files_from_anywhere(tmp_path
 def test_progress_bar_reads_simulated_time(capsys):
     """The stage bar shows 't=<time> s, <rate> steps/s' (tqdm prefixes a plain string postfix with ', ',
     which once read 't=, 0.0315 s')."""
-    from fesnow.run.stages import _Progress
+    from fesnow.run.progress import StageProgress as _Progress
     bar = _Progress("load", 0.0, 0.01)
     bar.update(0.005)
     bar.close()
